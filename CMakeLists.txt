@@ -1,0 +1,85 @@
+cmake_minimum_required(VERSION 3.25)
+project(hyplan VERSION 0.1.0 LANGUAGES CXX
+  DESCRIPTION "Planning of soft-rigid hybrid arms in contact with compliant tissue (transrectal biopsy)")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+option(BUILD_SHARED_LIBS "Build hyplan as a shared library" ON)
+option(HYPLAN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(HYPLAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# --- dependencies (the design card: Eigen, SuiteSparse, urdfdom, assimp, NLopt) -----------------
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CHOLMOD REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(assimp REQUIRED)
+find_package(NLopt REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# --- the library ----------------------------------------------------------------------------
+set(HYPLAN_MODULES core linalg fem kinematics mapping model collision constraint qp planning scene io)
+set(HYPLAN_SOURCES "")
+foreach(m ${HYPLAN_MODULES})
+  file(GLOB _src CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/${m}/*.cpp")
+  list(APPEND HYPLAN_SOURCES ${_src})
+endforeach()
+add_library(hyplan ${HYPLAN_SOURCES})
+add_library(hyplan::hyplan ALIAS hyplan)
+target_include_directories(hyplan PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(hyplan PUBLIC cxx_std_20)
+target_link_libraries(hyplan
+  PUBLIC Eigen3::Eigen
+  PRIVATE CHOLMOD::CHOLMOD ${urdfdom_LIBRARIES} assimp::assimp NLopt::nlopt yaml-cpp
+          nlohmann_json::nlohmann_json)
+target_include_directories(hyplan SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
+target_compile_options(hyplan PRIVATE -Wall -Wextra)
+set_target_properties(hyplan PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+# --- the CLI ---------------------------------------------------------------------------------
+file(GLOB HYPLAN_APP_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/apps/hyplan/*.cpp")
+add_executable(hyplan_cli ${HYPLAN_APP_SOURCES})
+set_target_properties(hyplan_cli PROPERTIES OUTPUT_NAME hyplan
+  RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}"
+  INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+target_link_libraries(hyplan_cli PRIVATE hyplan CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(hyplan_cli PRIVATE -Wall -Wextra)
+
+# --- install and package config --------------------------------------------------------------
+install(TARGETS hyplan EXPORT hyplanTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS hyplan_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/hyplan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT hyplanTargets NAMESPACE hyplan::
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hyplan)
+configure_package_config_file(cmake/hyplanConfig.cmake.in
+  "${CMAKE_CURRENT_BINARY_DIR}/hyplanConfig.cmake"
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hyplan)
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/hyplanConfigVersion.cmake"
+  COMPATIBILITY SameMajorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/hyplanConfig.cmake"
+  "${CMAKE_CURRENT_BINARY_DIR}/hyplanConfigVersion.cmake"
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hyplan)
+
+# --- tests and benchmarks --------------------------------------------------------------------
+if(HYPLAN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(HYPLAN_BUILD_BENCHMARKS)
+  add_subdirectory(tests/bench)
+endif()

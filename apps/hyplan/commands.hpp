@@ -1,0 +1,22 @@
+#pragma once
+// Subcommands of the hyplan CLI. Each add_* function registers one subcommand on its parent and
+// binds a callback that sets `exit_code`. The CLI is thin: it parses, calls the library, prints.
+
+#include <CLI/CLI.hpp>
+
+namespace hyplan::cli {
+
+/// Exit codes of DESIGN.md §4.
+enum ExitCode : int {
+  kExitOk = 0,
+  kExitSomeUnreachable = 1,
+  kExitBadInput = 2,
+  kExitFailed = 3,
+  kExitInterrupted = 130,
+};
+
+/// Set by the subcommand callbacks; returned by main.
+extern int exit_code;
+
+
+}  // namespace hyplan::cli

@@ -1,0 +1,42 @@
+// hyplan: planning of soft-rigid hybrid arms in contact with compliant tissue.
+#include <exception>
+#include <iostream>
+
+#include "commands.hpp"
+#include "hyplan/core/check.hpp"
+#include "hyplan/version.hpp"
+
+namespace hyplan::cli {
+int exit_code = kExitOk;
+}
+
+int main(int argc, char** argv) {
+  using namespace hyplan::cli;
+  CLI::App app{
+      "hyplan: plans robot-assisted transrectal prostate biopsy with a soft-rigid hybrid arm\n"
+      "(rigid arm + soft silicone cylinder + ultrasound probe with a biopsy needle) in contact with\n"
+      "a deformable patient model, under a cap on the total contact force.\n\n"
+      "Exit codes: 0 success / all targets reached, 1 some targets unreachable, 2 bad input,\n"
+      "3 numerical failure, 130 interrupted.",
+      "hyplan"};
+  app.set_version_flag("--version", std::string("hyplan ") + hyplan::kVersion);
+  app.require_subcommand(1);
+
+  CLI::App* verify = app.add_subcommand(
+      "verify", "Check hyplan's numerics against other tools' inputs/outputs (prints JSON)");
+  verify->require_subcommand(1);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitBadInput;
+  } catch (const hyplan::InputError& e) {
+    std::cerr << "hyplan: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "hyplan: failed: " << e.what() << "\n";
+    return kExitFailed;
+  }
+  return exit_code;
+}

@@ -1,0 +1,50 @@
+#pragma once
+/// @file cholmod_solver.hpp
+/// Sparse SPD factorization with CHOLMOD: symbolic analysis once per sparsity pattern, numeric
+/// refactorization per frame, multi-right-hand-side solves that reuse CHOLMOD's workspace
+/// (cholmod_solve2), so a frame loop with a fixed pattern does not allocate.
+
+#include <memory>
+
+#include "hyplan/core/status.hpp"
+#include "hyplan/core/types.hpp"
+
+namespace hyplan {
+
+class CholmodSolver {
+ public:
+  CholmodSolver();
+  ~CholmodSolver();
+  CholmodSolver(const CholmodSolver&) = delete;
+  CholmodSolver& operator=(const CholmodSolver&) = delete;
+  CholmodSolver(CholmodSolver&&) noexcept;
+  CholmodSolver& operator=(CholmodSolver&&) noexcept;
+
+  /// Symbolic analysis (fill-reducing ordering, elimination tree) of the pattern of A. A is
+  /// square; only its lower triangle is read (the upper one may be stored or not).
+  void analyze(const SpMat& A);
+  /// Numeric factorization A = L L^T with the pattern given to analyze(). Returns not_spd (with
+  /// the failing column) when A is not positive definite, not_finite for NaN/Inf entries.
+  StatusReport factorize(const SpMat& A);
+  /// analyze() if the pattern differs from the analyzed one, then factorize().
+  StatusReport compute(const SpMat& A);
+
+  /// X = A^-1 B for a dense B with any number of columns. Requires a successful factorize().
+  void solve_multi(ConstRef<MatX> B, Ref<MatX> X);
+  /// x = A^-1 b.
+  void solve(ConstRef<VecX> b, Ref<VecX> x);
+  VecX solve(ConstRef<VecX> b);
+  MatX solve_matrix(ConstRef<MatX> B);
+
+  int rows() const;
+  bool analyzed() const;
+  bool factorized() const;
+  /// Number of nonzeros in L (after factorize()).
+  long factor_nonzeros() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hyplan

@@ -1,0 +1,8 @@
+find_package(benchmark REQUIRED)
+file(GLOB _benches CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp")
+foreach(b ${_benches})
+  get_filename_component(name ${b} NAME_WE)
+  add_executable(${name} ${b})
+  target_link_libraries(${name} PRIVATE hyplan benchmark::benchmark_main)
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+endforeach()

@@ -35,7 +35,7 @@ if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE="$BUILD_TYPE" >/dev/null
 fi
 jobs="$(nproc 2>/dev/null || echo 2)"
-cmake --build "$BUILD_DIR" -j "$jobs" -- ${QUIET_BUILD:+} >"$BUILD_DIR/build.log" 2>&1 || {
+cmake --build "$BUILD_DIR" -j "$jobs" >"$BUILD_DIR/build.log" 2>&1 || {
   tail -n 60 "$BUILD_DIR/build.log" >&2
   echo "setup: build failed (full log: $BUILD_DIR/build.log)" >&2
   exit 1

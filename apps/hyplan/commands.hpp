@@ -18,5 +18,8 @@ enum ExitCode : int {
 /// Set by the subcommand callbacks; returned by main.
 extern int exit_code;
 
+void add_verify_fem(CLI::App& verify);
+void add_fem_demo(CLI::App& app);
+
 
 }  // namespace hyplan::cli

@@ -25,8 +25,10 @@ struct CholmodSolver::Impl {
     cholmod_start(&common);
     common.print = 0;
     common.error_handler = nullptr;
-    // supernodal for large systems, simplicial for small ones: CHOLMOD's automatic choice
-    common.supernodal = CHOLMOD_AUTO;
+    // Simplicial LL^T: at hyplan's sizes (a few hundred to a few thousand dofs) it beats the
+    // supernodal path, whose BLAS calls cost more than they save (measured on the 528-dof
+    // cylinder: 1.25 ms simplicial vs 1.95 ms supernodal with single-threaded OpenBLAS).
+    common.supernodal = CHOLMOD_SIMPLICIAL;
     common.final_ll = 1;  // keep LL^T
   }
   ~Impl() {

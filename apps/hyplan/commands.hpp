@@ -18,5 +18,8 @@ enum ExitCode : int {
 /// Set by the subcommand callbacks; returned by main.
 extern int exit_code;
 
+/// `hyplan verify fk URDF --base LINK --tip LINK [--joints a,b,...] [--jacobian]` (cmd_verify_fk.cpp)
+void add_verify_fk(CLI::App& verify);
+
 
 }  // namespace hyplan::cli

@@ -17,7 +17,7 @@ struct RunResult {
 };
 
 RunResult run(const std::string& args) {
-  const std::string cmd = std::string(HYPLAN_CLI) + " " + args + " 2>/dev/null";
+  const std::string cmd = std::string(HYPLAN_CLI) + " verify fk " + args + " 2>/dev/null";
   RunResult r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;

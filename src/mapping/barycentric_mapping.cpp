@@ -2,10 +2,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+#include <string>
 
 #include "hyplan/core/check.hpp"
 
 namespace hyplan::mapping {
+
+namespace {
+std::string triple(const Vec3& v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "(" << v(0) << ", " << v(1) << ", " << v(2) << ")";
+  return os.str();
+}
+}  // namespace
 
 Vec3 RegularGrid::node_position(int g) const {
   const int i = g % nx, j = (g / nx) % ny, k = g / (nx * ny);
@@ -42,13 +53,11 @@ BarycentricMapping::BarycentricMapping(const RegularGrid& grid, ConstRef<MatX3> 
     for (int a = 0; a < 3; ++a) {
       const double s = (x(a) - grid_.origin(a)) / grid_.spacing(a);
       HYPLAN_THROW_UNLESS(std::isfinite(s) && s >= -tol && s <= (n[a] - 1) + tol,
-                          "barycentric mapping: point " << p << " at (" << x.transpose()
-                              << ") lies outside the grid [" << grid_.origin.transpose()
-                              << "] .. ["
-                              << (grid_.origin + grid_.spacing.cwiseProduct(Vec3(
-                                                     n[0] - 1, n[1] - 1, n[2] - 1)))
-                                     .transpose()
-                              << "]");
+                          "barycentric mapping: point " << p << " at " << triple(x)
+                              << " lies outside the grid " << triple(grid_.origin) << " .. "
+                              << triple(grid_.origin + grid_.spacing.cwiseProduct(
+                                                           Vec3(n[0] - 1, n[1] - 1, n[2] - 1)))
+                              << " (axis " << "xyz"[a] << ")");
       cell[a] = std::clamp(static_cast<int>(std::floor(s)), 0, n[a] - 2);
       u[a] = std::clamp(s - cell[a], 0.0, 1.0);
     }

@@ -20,6 +20,8 @@ extern int exit_code;
 
 void add_verify_fem(CLI::App& verify);
 void add_fem_demo(CLI::App& app);
+/// `hyplan verify fk URDF --base LINK --tip LINK [--joints a,b,...] [--jacobian]` (cmd_verify_fk.cpp)
+void add_verify_fk(CLI::App& verify);
 
 
 }  // namespace hyplan::cli

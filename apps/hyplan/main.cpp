@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   verify->require_subcommand(1);
   add_verify_fem(*verify);
   add_fem_demo(app);
+  add_verify_fk(*verify);
 
   try {
     app.parse(argc, argv);

@@ -35,10 +35,10 @@ VecX parse_joint_list(const std::string& text) {
     char* end = nullptr;
     errno = 0;
     const double v = std::strtod(item.c_str(), &end);
-    HYPLAN_THROW_UNLESS(!item.empty() && end != item.c_str() && *end == '\0' && errno == 0 &&
-                            std::isfinite(v),
-                        "--joints: expected comma-separated finite numbers, got '"
-                            << item << "' in '" << text << "'");
+    HYPLAN_THROW_UNLESS(
+        !item.empty() && end != item.c_str() && *end == '\0' && errno == 0 && std::isfinite(v),
+        "--joints: expected comma-separated finite numbers, got '" << item << "' in '" << text
+                                                                   << "'");
     values.push_back(v);
     if (comma == std::string::npos) break;
     start = comma + 1;

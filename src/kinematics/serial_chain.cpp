@@ -41,7 +41,8 @@ std::string all_link_names(const urdf::ModelInterface& model) {
   std::vector<urdf::LinkSharedPtr> links;
   model.getLinks(links);
   std::ostringstream os;
-  for (std::size_t i = 0; i < links.size(); ++i) os << (i ? ", " : "") << "'" << links[i]->name << "'";
+  for (std::size_t i = 0; i < links.size(); ++i)
+    os << (i ? ", " : "") << "'" << links[i]->name << "'";
   return os.str();
 }
 
@@ -49,9 +50,12 @@ std::string all_link_names(const urdf::ModelInterface& model) {
 
 const char* to_string(JointType t) {
   switch (t) {
-    case JointType::revolute: return "revolute";
-    case JointType::continuous: return "continuous";
-    case JointType::prismatic: return "prismatic";
+    case JointType::revolute:
+      return "revolute";
+    case JointType::continuous:
+      return "continuous";
+    case JointType::prismatic:
+      return "prismatic";
   }
   return "?";
 }
@@ -67,7 +71,8 @@ int SerialChain::link_index(const std::string& name) const {
   for (std::size_t i = 0; i < links.size(); ++i)
     if (links[i].name == name) return static_cast<int>(i);
   std::ostringstream os;
-  for (std::size_t i = 0; i < links.size(); ++i) os << (i ? ", " : "") << "'" << links[i].name << "'";
+  for (std::size_t i = 0; i < links.size(); ++i)
+    os << (i ? ", " : "") << "'" << links[i].name << "'";
   HYPLAN_THROW_UNLESS(false, source << ": link '" << name << "' is not part of the chain '"
                                     << base_link << "' -> '" << tip_link
                                     << "' (chain links: " << os.str() << ")");
@@ -87,8 +92,8 @@ VecX SerialChain::upper_limits() const {
 }
 
 LinkInertia SerialChain::body_inertia(int j) const {
-  HYPLAN_THROW_UNLESS(j >= -1 && j < num_joints(),
-                      "body_inertia: body index expected in [-1, " << num_joints() << "), got " << j);
+  HYPLAN_THROW_UNLESS(j >= -1 && j < num_joints(), "body_inertia: body index expected in [-1, "
+                                                       << num_joints() << "), got " << j);
   LinkInertia out;
   Vec3 moment = Vec3::Zero();
   for (const auto& l : links) {
@@ -136,8 +141,9 @@ SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& b
     const urdf::LinkConstSharedPtr parent = l->getParent();
     HYPLAN_THROW_UNLESS(parent != nullptr && l->parent_joint != nullptr,
                         source << ": link '" << base_link << "' is not an ancestor of link '"
-                               << tip_link << "', so there is no serial chain from the one to the "
-                                              "other (path from the tip to the root: "
+                               << tip_link
+                               << "', so there is no serial chain from the one to the "
+                                  "other (path from the tip to the root: "
                                << walked.str() << ")");
     path.push_back(l->parent_joint);
     l = parent;
@@ -153,7 +159,7 @@ SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& b
   // every link reached from `start` through fixed joints rides on `body`; the path's next
   // moving joint ends the body
   std::function<void(const urdf::Link&, int, const SE3&)> collect = [&](const urdf::Link& link,
-                                                                         int body, const SE3& X_AL) {
+                                                                        int body, const SE3& X_AL) {
     chain.links.push_back({link.name, body, X_AL, to_inertia(link)});
     for (const auto& cj : link.child_joints) {
       if (cj->type != urdf::Joint::FIXED) continue;
@@ -166,13 +172,15 @@ SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& b
   for (const auto& joint : path) {
     const urdf::Joint& js = *joint;
     switch (js.type) {
-      case urdf::Joint::FIXED: continue;  // folded by `collect`
+      case urdf::Joint::FIXED:
+        continue;  // folded by `collect`
       case urdf::Joint::REVOLUTE:
       case urdf::Joint::CONTINUOUS:
-      case urdf::Joint::PRISMATIC: break;
+      case urdf::Joint::PRISMATIC:
+        break;
       default:
-        HYPLAN_THROW_UNLESS(false, source << ": joint '" << js.name << "' ("
-                                          << js.parent_link_name << " -> " << js.child_link_name
+        HYPLAN_THROW_UNLESS(false, source << ": joint '" << js.name << "' (" << js.parent_link_name
+                                          << " -> " << js.child_link_name
                                           << ") has an unsupported type ("
                                           << (js.type == urdf::Joint::FLOATING ? "floating"
                                               : js.type == urdf::Joint::PLANAR ? "planar"
@@ -237,10 +245,9 @@ ChainData::ChainData(const SerialChain& chain)
 
 void check_joint_vector(const SerialChain& chain, ConstRef<VecX> q) {
   HYPLAN_THROW_UNLESS(q.size() == chain.num_joints(),
-                      "joint vector of chain '" << chain.base_link << "' -> '" << chain.tip_link
-                                                << "' (" << chain.source << "): expected "
-                                                << chain.num_joints() << " values, got "
-                                                << q.size());
+                      "joint vector of chain '"
+                          << chain.base_link << "' -> '" << chain.tip_link << "' (" << chain.source
+                          << "): expected " << chain.num_joints() << " values, got " << q.size());
   for (int i = 0; i < q.size(); ++i)
     HYPLAN_THROW_UNLESS(std::isfinite(q(i)), "joint '" << chain.joints[i].name
                                                        << "': expected a finite value, got "

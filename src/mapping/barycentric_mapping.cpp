@@ -30,12 +30,13 @@ MatX3 RegularGrid::node_positions() const {
 }
 
 void RegularGrid::validate() const {
-  HYPLAN_THROW_UNLESS(origin.allFinite(), "grid origin: expected finite, got "
-                                              << origin.transpose());
+  HYPLAN_THROW_UNLESS(origin.allFinite(),
+                      "grid origin: expected finite, got " << origin.transpose());
   HYPLAN_THROW_UNLESS(spacing.allFinite() && spacing.minCoeff() > 0.0,
                       "grid spacing: expected > 0 on every axis, got " << spacing.transpose());
-  HYPLAN_THROW_UNLESS(nx >= 2 && ny >= 2 && nz >= 2, "grid node counts: expected >= 2 per axis, got "
-                                                         << nx << " x " << ny << " x " << nz);
+  HYPLAN_THROW_UNLESS(
+      nx >= 2 && ny >= 2 && nz >= 2,
+      "grid node counts: expected >= 2 per axis, got " << nx << " x " << ny << " x " << nz);
 }
 
 BarycentricMapping::BarycentricMapping(const RegularGrid& grid, ConstRef<MatX3> p_W, double tol)
@@ -53,18 +54,20 @@ BarycentricMapping::BarycentricMapping(const RegularGrid& grid, ConstRef<MatX3> 
     for (int a = 0; a < 3; ++a) {
       const double s = (x(a) - grid_.origin(a)) / grid_.spacing(a);
       HYPLAN_THROW_UNLESS(std::isfinite(s) && s >= -tol && s <= (n[a] - 1) + tol,
-                          "barycentric mapping: point " << p << " at " << triple(x)
-                              << " lies outside the grid " << triple(grid_.origin) << " .. "
+                          "barycentric mapping: point "
+                              << p << " at " << triple(x) << " lies outside the grid "
+                              << triple(grid_.origin) << " .. "
                               << triple(grid_.origin + grid_.spacing.cwiseProduct(
                                                            Vec3(n[0] - 1, n[1] - 1, n[2] - 1)))
-                              << " (axis " << "xyz"[a] << ")");
+                              << " (axis "
+                              << "xyz"[a] << ")");
       cell[a] = std::clamp(static_cast<int>(std::floor(s)), 0, n[a] - 2);
       u[a] = std::clamp(s - cell[a], 0.0, 1.0);
     }
     for (int c = 0; c < 8; ++c) {
       const int di = c & 1, dj = (c >> 1) & 1, dk = (c >> 2) & 1;
-      const double weight = (di ? u[0] : 1 - u[0]) * (dj ? u[1] : 1 - u[1]) *
-                            (dk ? u[2] : 1 - u[2]);
+      const double weight =
+          (di ? u[0] : 1 - u[0]) * (dj ? u[1] : 1 - u[1]) * (dk ? u[2] : 1 - u[2]);
       const int g = grid_.node(cell[0] + di, cell[1] + dj, cell[2] + dk);
       // zero weights stay in the pattern: 8 nodes per point whatever the position
       w.emplace_back(p, g, weight);

@@ -12,7 +12,9 @@ SE3 ChainMapping::apply(ConstRef<VecX> q, ChainData& data) const {
   return pose(data);
 }
 
-SE3 ChainMapping::pose(const ChainData& data) const { return X_WB_ * data.X_BT * X_TE_; }
+SE3 ChainMapping::pose(const ChainData& data) const {
+  return X_WB_ * data.X_BT * X_TE_;
+}
 
 void ChainMapping::jacobian_dense(const ChainData& data, MatX& J) const {
   const Vec3 p_BE = data.X_BT * X_TE_.translation();

@@ -44,8 +44,7 @@ RigidMapping RigidMapping::from_rest(const SE3& X_WF0, ConstRef<MatX3> p_W0) {
 VecX RigidMapping::apply(const Vec3& p_WF, const Quat& q_WF) const {
   const Mat3 R = checked_rotation(q_WF);
   VecX x(3 * num_points());
-  for (int i = 0; i < num_points(); ++i)
-    x.segment<3>(3 * i) = p_WF + R * r_F_.row(i).transpose();
+  for (int i = 0; i < num_points(); ++i) x.segment<3>(3 * i) = p_WF + R * r_F_.row(i).transpose();
   return x;
 }
 

@@ -9,20 +9,23 @@ namespace hyplan::mapping {
 
 SubsetMapping::SubsetMapping(int num_nodes, std::vector<int> indices)
     : num_nodes_(num_nodes), indices_(std::move(indices)) {
-  HYPLAN_THROW_UNLESS(num_nodes >= 0, "subset mapping: node count expected >= 0, got " << num_nodes);
+  HYPLAN_THROW_UNLESS(num_nodes >= 0,
+                      "subset mapping: node count expected >= 0, got " << num_nodes);
   std::vector<char> seen(num_nodes, 0);
   for (std::size_t a = 0; a < indices_.size(); ++a) {
     const int g = indices_[a];
     HYPLAN_THROW_UNLESS(g >= 0 && g < num_nodes, "subset mapping: index " << a << " is node " << g
-                                                     << ", expected in [0, " << num_nodes << ")");
-    HYPLAN_THROW_UNLESS(!seen[g], "subset mapping: node " << g << " selected twice (index " << a
-                                                          << ")");
+                                                                          << ", expected in [0, "
+                                                                          << num_nodes << ")");
+    HYPLAN_THROW_UNLESS(!seen[g],
+                        "subset mapping: node " << g << " selected twice (index " << a << ")");
     seen[g] = 1;
   }
   std::vector<Triplet> t;
   t.reserve(3 * indices_.size());
   for (std::size_t a = 0; a < indices_.size(); ++a)
-    for (int d = 0; d < 3; ++d) t.emplace_back(3 * static_cast<int>(a) + d, 3 * indices_[a] + d, 1.0);
+    for (int d = 0; d < 3; ++d)
+      t.emplace_back(3 * static_cast<int>(a) + d, 3 * indices_[a] + d, 1.0);
   S_.resize(3 * out_nodes(), 3 * num_nodes_);
   S_.setFromTriplets(t.begin(), t.end());
 }

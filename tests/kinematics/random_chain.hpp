@@ -29,11 +29,10 @@ inline std::string random_chain_urdf(const std::vector<std::string>& types, unsi
   os << "  <link name=\"branch\"/>\n";
   for (std::size_t i = 0; i < types.size(); ++i) {
     os << "  <joint name=\"j" << i << "\" type=\"" << types[i] << "\"><parent link=\"l" << i
-       << "\"/><child link=\"l" << i + 1 << "\"/><origin xyz=\"" << 0.3 * u(g) << " "
-       << 0.3 * u(g) << " " << 0.3 * u(g) << "\" rpy=\"" << 3.1 * u(g) << " " << 1.5 * u(g) << " "
-       << 3.1 * u(g) << "\"/>";
-    if (types[i] != "fixed")
-      os << "<axis xyz=\"" << u(g) << " " << u(g) << " " << u(g) << "\"/>";
+       << "\"/><child link=\"l" << i + 1 << "\"/><origin xyz=\"" << 0.3 * u(g) << " " << 0.3 * u(g)
+       << " " << 0.3 * u(g) << "\" rpy=\"" << 3.1 * u(g) << " " << 1.5 * u(g) << " " << 3.1 * u(g)
+       << "\"/>";
+    if (types[i] != "fixed") os << "<axis xyz=\"" << u(g) << " " << u(g) << " " << u(g) << "\"/>";
     if (types[i] == "revolute" || types[i] == "prismatic")
       os << "<limit lower=\"-2\" upper=\"2\" effort=\"10\" velocity=\"1\"/>";
     os << "</joint>\n";
@@ -47,8 +46,8 @@ inline std::string random_chain_urdf(const std::vector<std::string>& types, unsi
 
 /// The 7-moving-joint mix used by the FD tests (prismatic, fixed and continuous joints inside).
 inline std::vector<std::string> mixed_joint_types() {
-  return {"revolute", "prismatic", "fixed",     "continuous", "revolute", "fixed",
-          "prismatic", "revolute", "continuous", "fixed"};
+  return {"revolute", "prismatic", "fixed",    "continuous", "revolute",
+          "fixed",    "prismatic", "revolute", "continuous", "fixed"};
 }
 
 }  // namespace hyplan::test

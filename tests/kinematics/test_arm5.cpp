@@ -68,7 +68,8 @@ TEST(Arm5, ZeroPoseIsTheDocumentedOne) {
   const SerialChain chain = load_serial_chain(kArm5, "base_link", "tool0");
   ChainData d(chain);
   forward_kinematics(chain, VecX::Zero(5), d);
-  // p_B,tool0 = (a3 + d_wrist + d_flange, 0, d1 + a2) = (0.39225 + 0.09465 + 0.0823, 0, 0.089159 + 0.425)
+  // p_B,tool0 = (a3 + d_wrist + d_flange, 0, d1 + a2) = (0.39225 + 0.09465 + 0.0823, 0, 0.089159 +
+  // 0.425)
   EXPECT_LT((d.X_BT.translation() - Vec3(0.5692, 0.0, 0.514159)).norm(), 1e-12);
   // tool0 z along base +x (the insertion axis), tool0 y along base +y, tool0 x along base -z
   EXPECT_LT((d.X_BT.linear().col(2) - Vec3::UnitX()).norm(), 1e-12);

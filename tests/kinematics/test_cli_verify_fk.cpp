@@ -1,13 +1,13 @@
 // Runs the hyplan binary (`hyplan verify fk`) on a reference configuration and checks its JSON.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <array>
 #include <cstdio>
-#include <nlohmann/json.hpp>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
 
 namespace {
 
@@ -40,8 +40,7 @@ TEST(CliVerifyFk, MatchesKdlReferenceConfig) {
   std::ostringstream q;
   q.precision(17);
   for (std::size_t i = 0; i < c["q"].size(); ++i) q << (i ? "," : "") << c["q"][i].get<double>();
-  const RunResult r =
-      run(kUrdf + " --base base --tip gripper --jacobian --joints=" + q.str());
+  const RunResult r = run(kUrdf + " --base base --tip gripper --jacobian --joints=" + q.str());
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["joint_names"], ref["joint_names"]);

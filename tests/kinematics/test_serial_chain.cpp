@@ -128,8 +128,9 @@ TEST(SerialChain, So100MatchesKdlOnAllReferenceConfigs) {
   EXPECT_LT(max_p, 1e-9);
   EXPECT_LT(max_R, 1e-9);
   EXPECT_LT(max_J, 1e-9);
-  std::printf("so100 vs KDL, 26 configs: max |dp| %.3g m, max |dR| %.3g, max |dJ| %.3g (%d configs)\n",
-              max_p, max_R, max_J, n_jac);
+  std::printf(
+      "so100 vs KDL, 26 configs: max |dp| %.3g m, max |dR| %.3g, max |dJ| %.3g (%d configs)\n",
+      max_p, max_R, max_J, n_jac);
 }
 
 // --- derivatives by finite differences -----------------------------------------------------------
@@ -254,7 +255,8 @@ TEST(SerialChain, BaseNotAncestorOfTipIsNamed) {
   const std::string msg2 = input_error_of([] { load_serial_chain(kSo100, "jaw", "wrist"); });
   EXPECT_NE(msg2.find("'jaw' is not an ancestor of link 'wrist'"), std::string::npos) << msg2;
   const std::string xml = test::random_chain_urdf(test::mixed_joint_types(), 1);
-  const std::string msg3 = input_error_of([&] { parse_serial_chain(xml, "branch", "l5", "r.urdf"); });
+  const std::string msg3 =
+      input_error_of([&] { parse_serial_chain(xml, "branch", "l5", "r.urdf"); });
   EXPECT_NE(msg3.find("r.urdf: link 'branch' is not an ancestor"), std::string::npos) << msg3;
 }
 
@@ -263,7 +265,9 @@ TEST(SerialChain, UnsupportedJointTypesAreNamed) {
     const std::string xml =
         "<robot name=\"r\"><link name=\"a\"/><link name=\"b\"/><link name=\"c\"/>"
         "<joint name=\"ok\" type=\"continuous\"><parent link=\"a\"/><child link=\"b\"/></joint>"
-        "<joint name=\"bad_one\" type=\"" + type + "\"><parent link=\"b\"/><child link=\"c\"/>"
+        "<joint name=\"bad_one\" type=\"" +
+        type +
+        "\"><parent link=\"b\"/><child link=\"c\"/>"
         "<axis xyz=\"0 0 1\"/></joint></robot>";
     const std::string path = write_temp(type + ".urdf", xml);
     const std::string msg = input_error_of([&] { load_serial_chain(path, "a", "c"); });

@@ -10,15 +10,20 @@
 ///  - B  the base link's frame (the chain's reference frame; every output is expressed in B);
 ///  - L_j the frame of the *moving link* j, i.e. the URDF frame of the child link of the j-th
 ///        moving joint of the chain (j = 0..n-1, chain order from base to tip);
-///  - T  the tip link's frame (the tip link may sit after fixed joints, then X_L(n-1)T is constant).
+///  - T  the tip link's frame (the tip link may sit after fixed joints, then X_L(n-1)T is
+///  constant).
 /// Fixed joints are folded into constant transforms. The motion of a joint is the KDL/URDF one:
-/// X_PC(q) = X_PJ · Rot(axis, q) for revolute/continuous, X_PJ · Trans(axis · q) for prismatic, with
-/// X_PJ the joint's <origin> and the axis expressed in the joint (= child link) frame.
+/// X_PC(q) = X_PJ · Rot(axis, q) for revolute/continuous, X_PJ · Trans(axis · q) for prismatic,
+/// with X_PJ the joint's <origin> and the axis expressed in the joint (= child link) frame.
 ///
 /// Jacobians are 6×n, rows (vx, vy, vz, wx, wy, wz), both parts expressed in B (KDL's
 /// ChainJntToJacSolver convention): column i = [z_i × (p − p_i); z_i] for a revolute joint,
 /// [z_i; 0] for a prismatic one, zero for joints after the link the point is attached to.
 /// Units: m, rad, kg, kg·m².
+///
+/// Not modelled: <mimic> (a mimic joint is an independent coordinate here), <dynamics>
+/// damping/friction, <safety_controller>. forward_kinematics does not check or clamp joint limits;
+/// callers compare with lower_limits()/upper_limits().
 
 #include <limits>
 #include <string>
@@ -36,7 +41,8 @@ enum class JointType {
 
 const char* to_string(JointType t);
 
-/// Joint limits as in URDF <limit>: position [rad or m], effort [N·m or N], velocity [rad/s or m/s].
+/// Joint limits as in URDF <limit>: position [rad or m], effort [N·m or N], velocity [rad/s or
+/// m/s].
 struct JointLimits {
   double lower = -std::numeric_limits<double>::infinity();
   double upper = std::numeric_limits<double>::infinity();
@@ -46,14 +52,14 @@ struct JointLimits {
 
 /// Rigid-body inertia of a URDF link, in the link frame L.
 struct LinkInertia {
-  double mass = 0.0;                ///< [kg]
-  Vec3 p_LCm = Vec3::Zero();        ///< centre of mass in L [m]
-  Mat3 I_Cm_L = Mat3::Zero();       ///< inertia tensor about the COM, expressed in L [kg·m²]
+  double mass = 0.0;           ///< [kg]
+  Vec3 p_LCm = Vec3::Zero();   ///< centre of mass in L [m]
+  Mat3 I_Cm_L = Mat3::Zero();  ///< inertia tensor about the COM, expressed in L [kg·m²]
 };
 
 /// One moving joint of the chain and the link it moves.
 struct ChainJoint {
-  std::string name;        ///< URDF joint name
+  std::string name;  ///< URDF joint name
   JointType type = JointType::revolute;
   std::string child_link;  ///< URDF name of the moving link L_j
   /// Pose at q = 0 of the joint frame (= L_j at q = 0) in the previous moving link's frame
@@ -73,9 +79,9 @@ struct ChainLink {
 
 /// The constant model of a serial chain between two links of a URDF.
 struct SerialChain {
-  std::string source;     ///< file path (or "<string>") it was read from, for messages
-  std::string base_link;  ///< B
-  std::string tip_link;   ///< T
+  std::string source;              ///< file path (or "<string>") it was read from, for messages
+  std::string base_link;           ///< B
+  std::string tip_link;            ///< T
   std::vector<ChainJoint> joints;  ///< n moving joints, base to tip
   /// Every link on the path base..tip plus the links attached to those through fixed joints
   /// (off-path branches behind a moving joint are not part of the chain).
@@ -100,19 +106,18 @@ SerialChain load_serial_chain(const std::string& urdf_path, const std::string& b
                               const std::string& tip_link);
 /// Same from URDF text; `source` names it in messages.
 SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& base_link,
-                               const std::string& tip_link,
-                               const std::string& source = "<string>");
+                               const std::string& tip_link, const std::string& source = "<string>");
 
 /// q-dependent kinematic quantities (filled by forward_kinematics). Preallocate once with
 /// `ChainData data(chain)`; forward_kinematics does not allocate afterwards.
 struct ChainData {
   ChainData() = default;
   explicit ChainData(const SerialChain& chain);
-  VecX q;                  ///< the joint vector of the last update
-  std::vector<SE3> X_BL;   ///< n poses of the moving links L_j in B
+  VecX q;                      ///< the joint vector of the last update
+  std::vector<SE3> X_BL;       ///< n poses of the moving links L_j in B
   SE3 X_BT = SE3::Identity();  ///< pose of the tip frame in B
-  MatX3 z_B;               ///< n×3: unit joint axes in B
-  MatX3 p_BJ;              ///< n×3: joint-frame origins in B [m]
+  MatX3 z_B;                   ///< n×3: unit joint axes in B
+  MatX3 p_BJ;                  ///< n×3: joint-frame origins in B [m]
 };
 
 /// Throws InputError unless q has the chain's size and only finite entries.

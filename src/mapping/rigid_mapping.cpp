@@ -96,15 +96,20 @@ VecX ChainRigidMapping::apply(ConstRef<VecX> q, ChainData& data) const {
 
 SpMat ChainRigidMapping::jacobian(const ChainData& data) const {
   const SE3 X_WE = chain_.pose(data);
-  const SpMat Jr = rigid_.jacobian(Quat(X_WE.linear()));
   MatX Jc;
   chain_.jacobian_dense(data, Jc);
-  // 3N×k, dense per point row (every joint moves every point of E): keep the full pattern
-  const MatX J = MatX(Jr) * Jc;
-  SpMat S(J.rows(), J.cols());
-  S.reserve(Eigen::VectorXi::Constant(J.cols(), static_cast<int>(J.rows())));
-  for (int j = 0; j < J.cols(); ++j)
-    for (int i = 0; i < J.rows(); ++i) S.insert(i, j) = J(i, j);
+  const int k = in_size(), n = num_points();
+  // rows of point i: J_v + ω × (R r_i) = J_v − [R r_i]× J_w; dense (every joint moves every point
+  // of E), so the pattern is all 3N×k entries at any configuration
+  SpMat S(3 * n, k);
+  S.reserve(Eigen::VectorXi::Constant(k, 3 * n));
+  for (int j = 0; j < k; ++j) {
+    const Vec3 v = Jc.block<3, 1>(0, j), w = Jc.block<3, 1>(3, j);
+    for (int i = 0; i < n; ++i) {
+      const Vec3 c = v + w.cross(X_WE.linear() * rigid_.offsets().row(i).transpose());
+      for (int d = 0; d < 3; ++d) S.insert(3 * i + d, j) = c(d);
+    }
+  }
   S.makeCompressed();
   return S;
 }

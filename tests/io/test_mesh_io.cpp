@@ -1,0 +1,213 @@
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "collision/mesh_fixtures.hpp"
+#include "hyplan/core/check.hpp"
+#include "hyplan/io/triangle_mesh.hpp"
+
+namespace fs = std::filesystem;
+using namespace hyplan;
+
+namespace {
+
+// a few float32 ulps at coordinates ≤ 0.15 m (2^-23 · 0.15 ≈ 1.8e-8 m)
+constexpr double kFloatTol = 1e-7;
+
+fs::path tmp_dir() {
+  const fs::path d = fs::temp_directory_path() / ("hyplan_test_io_" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d;
+}
+
+// the float32 image of the mesh: what any assimp round trip can give back at best
+TriangleMesh as_float(TriangleMesh m) {
+  m.V = m.V.cast<float>().cast<double>();
+  return m;
+}
+
+std::string error_of(const fs::path& p, const MeshReadOptions& o = {}) {
+  try {
+    read_triangle_mesh(p, o);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void write_text(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+
+}  // namespace
+
+TEST(MeshFixtures, ClosedMeshesAreManifoldWithPositiveVolume) {
+  const TriangleMesh s = test::icosphere(0.05, 3);
+  const MeshCheckReport rs = mesh_check(s);
+  EXPECT_TRUE(rs.closed_manifold()) << rs.summary();
+  // inscribed polyhedron: a little under the sphere's volume
+  const double vs = 4.0 / 3.0 * M_PI * std::pow(0.05, 3);
+  EXPECT_LT(rs.signed_volume, vs);
+  EXPECT_GT(rs.signed_volume, 0.97 * vs);
+
+  const TriangleMesh t = test::torus(0.1, 0.03, 48, 24);
+  const MeshCheckReport rt = mesh_check(t);
+  EXPECT_TRUE(rt.closed_manifold()) << rt.summary();
+  EXPECT_NEAR(rt.signed_volume, 2 * M_PI * M_PI * 0.1 * 0.03 * 0.03, 0.02 * rt.signed_volume);
+}
+
+TEST(MeshCheck, OpenTubeHasTwoBoundaryLoops) {
+  const int na = 16, nl = 5;
+  const TriangleMesh t = test::tube(0.02, 0.1, na, nl);
+  const MeshCheckReport r = mesh_check(t);
+  EXPECT_EQ(r.boundary_edges, 2 * na);
+  EXPECT_EQ(r.nonmanifold_edges, 0);
+  EXPECT_TRUE(r.orientation_consistent);
+  EXPECT_FALSE(r.closed_manifold());
+  try {
+    require_closed_manifold(t, "rectum.stl");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("rectum.stl"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("32 boundary edges"), std::string::npos) << e.what();
+  }
+}
+
+TEST(MeshCheck, FlippedFaceAndNonManifoldEdge) {
+  TriangleMesh s = test::icosphere(1.0, 1);
+  // flipping one face makes its three edges inconsistent
+  TriangleMesh flipped = s;
+  std::swap(flipped.F(7, 1), flipped.F(7, 2));
+  const MeshCheckReport rf = mesh_check(flipped);
+  EXPECT_EQ(rf.inconsistent_edges, 3);
+  EXPECT_FALSE(rf.orientation_consistent);
+  EXPECT_EQ(rf.boundary_edges, 0);
+  EXPECT_FALSE(rf.closed_manifold());
+
+  // a fin on an existing edge: that edge is used three times, the fin's other two edges once
+  TriangleMesh fin = s;
+  fin.V.conservativeResize(s.V.rows() + 1, 3);
+  fin.V.row(s.V.rows()) << 3, 3, 3;
+  fin.F.conservativeResize(s.F.rows() + 1, 3);
+  fin.F.row(s.F.rows()) << s.F(0, 0), s.F(0, 1), int(s.V.rows());
+  const MeshCheckReport rn = mesh_check(fin);
+  EXPECT_EQ(rn.nonmanifold_edges, 1);
+  EXPECT_EQ(rn.boundary_edges, 2);
+  EXPECT_FALSE(rn.closed_manifold());
+
+  // inward orientation: consistent but negative volume
+  TriangleMesh inv = s;
+  inv.F.col(1).swap(inv.F.col(2));
+  const MeshCheckReport ri = mesh_check(inv);
+  EXPECT_TRUE(ri.closed_manifold());
+  EXPECT_LT(ri.signed_volume, 0);
+}
+
+TEST(MeshIo, RoundTripsStlObjPly) {
+  const fs::path d = tmp_dir();
+  for (const TriangleMesh& m : {test::icosphere(0.04, 2), test::torus(0.1, 0.02, 20, 10)}) {
+    const TriangleMesh ref = as_float(m);
+    for (const char* ext : {".stl", ".obj", ".ply", ".glb"}) {
+      const fs::path p = d / (std::string("rt") + ext);
+      write_triangle_mesh(p, m);
+      const TriangleMesh back = read_triangle_mesh(p);
+      EXPECT_EQ(back.V.rows(), m.V.rows()) << ext;
+      EXPECT_EQ(back.F.rows(), m.F.rows()) << ext;
+      EXPECT_TRUE(same_mesh_up_to_order(back, ref, kFloatTol)) << ext;
+      EXPECT_TRUE(mesh_check(back).closed_manifold()) << ext;
+    }
+    const fs::path pa = d / "rt_ascii.stl";
+    write_triangle_mesh_ascii_stl(pa, m);
+    EXPECT_TRUE(same_mesh_up_to_order(read_triangle_mesh(pa), ref, kFloatTol));
+    // one flipped face or one moved vertex is a different mesh
+    TriangleMesh flipped = ref;
+    std::swap(flipped.F(3, 1), flipped.F(3, 2));
+    EXPECT_FALSE(same_mesh_up_to_order(read_triangle_mesh(pa), flipped, kFloatTol));
+    TriangleMesh moved = ref;
+    moved.V(5, 2) += 1e-6;
+    EXPECT_FALSE(same_mesh_up_to_order(read_triangle_mesh(pa), moved, kFloatTol));
+  }
+}
+
+TEST(MeshIo, StlAndObjLoadsAreIdenticalAfterWelding) {
+  const fs::path d = tmp_dir();
+  const TriangleMesh m = test::tube(0.02, 0.15, 24, 12);
+  write_triangle_mesh(d / "tube.stl", m);
+  write_triangle_mesh_ascii_stl(d / "tube_ascii.stl", m);
+  write_triangle_mesh(d / "tube.obj", m);
+  const TriangleMesh a = read_triangle_mesh(d / "tube.stl");
+  const TriangleMesh b = read_triangle_mesh(d / "tube.obj");
+  const TriangleMesh c = read_triangle_mesh(d / "tube_ascii.stl");
+  EXPECT_EQ(a.V.rows(), m.V.rows());  // STL stores 3 vertices per face: welding must undo that
+  // binary STL is exact float32; assimp's text parser may be one float ulp off
+  EXPECT_TRUE(same_mesh_up_to_order(a, b, kFloatTol));
+  EXPECT_TRUE(same_mesh_up_to_order(a, c, kFloatTol));
+  EXPECT_TRUE(same_mesh_up_to_order(a, as_float(m), 0.0));
+  // exact canonical forms agree for bit-identical data
+  const TriangleMesh ca = canonical_order(a), cr = canonical_order(as_float(m));
+  EXPECT_EQ(ca.F, cr.F);
+  EXPECT_EQ(ca.V, cr.V);
+}
+
+TEST(MeshIo, HandWrittenAsciiStlWithTwoFacets) {
+  const fs::path p = tmp_dir() / "quad.stl";
+  write_text(p,
+             "solid quad\n"
+             "facet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 0 0\n vertex 1 1 0\n"
+             " endloop\nendfacet\n"
+             "facet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 1 0\n vertex 0 1 0\n"
+             " endloop\nendfacet\nendsolid quad\n");
+  const TriangleMesh m = read_triangle_mesh(p);
+  EXPECT_EQ(m.V.rows(), 4);
+  EXPECT_EQ(m.F.rows(), 2);
+  EXPECT_EQ(mesh_check(m).boundary_edges, 4);
+  MeshReadOptions mm;
+  mm.scale = 1e-3;
+  EXPECT_DOUBLE_EQ(read_triangle_mesh(p, mm).V.cwiseAbs().maxCoeff(), 1e-3);
+}
+
+TEST(MeshIo, ObjQuadsAreTriangulated) {
+  const fs::path p = tmp_dir() / "quad.obj";
+  write_text(p, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+  const TriangleMesh m = read_triangle_mesh(p);
+  EXPECT_EQ(m.F.rows(), 2);
+  EXPECT_NEAR(face_areas(m).sum(), 1.0, 1e-12);
+}
+
+TEST(MeshIo, ErrorsNameTheFile) {
+  const fs::path d = tmp_dir();
+  std::string e = error_of(d / "does_not_exist.stl");
+  EXPECT_NE(e.find("does_not_exist.stl"), std::string::npos) << e;
+  EXPECT_NE(e.find("not found"), std::string::npos) << e;
+
+  write_text(d / "garbage.xyz123", "this is not a mesh\n");
+  e = error_of(d / "garbage.xyz123");
+  EXPECT_NE(e.find("garbage.xyz123"), std::string::npos) << e;
+  EXPECT_NE(e.find("cannot read"), std::string::npos) << e;
+
+  write_text(d / "points.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\n");
+  e = error_of(d / "points.obj");
+  EXPECT_NE(e.find("points.obj"), std::string::npos) << e;
+
+  write_text(d / "nan.obj", "v 0 0 0\nv nan 0 0\nv 1 1 0\nf 1 2 3\n");
+  e = error_of(d / "nan.obj");
+  EXPECT_NE(e.find("nan.obj"), std::string::npos) << e;
+
+  // one good face, two degenerate ones (repeated vertex, collinear)
+  write_text(d / "degen.obj",
+             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 2\nf 1 2 4\n");
+  e = error_of(d / "degen.obj");
+  EXPECT_NE(e.find("degen.obj"), std::string::npos) << e;
+  EXPECT_NE(e.find("got 2 of 3 faces"), std::string::npos) << e;
+  MeshReadOptions drop;
+  drop.drop_degenerate_faces = true;
+  const TriangleMesh m = read_triangle_mesh(d / "degen.obj", drop);
+  EXPECT_EQ(m.F.rows(), 1);
+  EXPECT_EQ(m.V.rows(), 3);
+
+  TriangleMesh bad = test::icosphere(1, 0);
+  bad.V(3, 1) = std::nan("");
+  EXPECT_THROW(write_triangle_mesh(d / "bad.stl", bad), InputError);
+  EXPECT_THROW(write_triangle_mesh(d / "bad.vrml", test::icosphere(1, 0)), InputError);
+}

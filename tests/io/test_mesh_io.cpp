@@ -4,6 +4,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include "collision/mesh_fixtures.hpp"
 #include "hyplan/core/check.hpp"
@@ -18,9 +19,15 @@ namespace {
 constexpr double kFloatTol = 1e-7;
 
 fs::path tmp_dir() {
-  const fs::path d = fs::temp_directory_path() / ("hyplan_test_io_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static const struct Scratch {
+    fs::path dir = fs::temp_directory_path() / ("hyplan_test_io_" + std::to_string(::getpid()));
+    Scratch() { fs::create_directories(dir); }
+    ~Scratch() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  } scratch;
+  return scratch.dir;
 }
 
 // the float32 image of the mesh: what any assimp round trip can give back at best

@@ -1,0 +1,73 @@
+#pragma once
+/// @file triangle_bvh.hpp
+/// Axis-aligned bounding-box hierarchy over a triangle mesh whose vertices move every frame:
+/// build once (the topology), refit(V) per frame in O(#V + #F), exact closest-triangle queries.
+
+#include <vector>
+
+#include "hyplan/collision/closest_point.hpp"
+#include "hyplan/core/types.hpp"
+#include "hyplan/io/triangle_mesh.hpp"
+
+namespace hyplan {
+
+/// One triangle found by a query.
+struct TriangleHit {
+  int triangle = -1;              ///< row of F
+  double squared_distance = 0.0;  ///< [m²]
+  Vec3 point = Vec3::Zero();      ///< closest point on the triangle [m]
+  Vec3 bary = Vec3::Zero();       ///< its barycentric coordinates on (F(t,0), F(t,1), F(t,2))
+};
+
+class TriangleBvh {
+ public:
+  TriangleBvh() = default;
+
+  /// Builds the hierarchy (median splits of face centroids along the widest axis; leaves of at
+  /// most `leaf_size` faces). Deterministic for given V, F.
+  /// @param V  #V×3 vertex positions [m]
+  /// @param F  #F×3 faces
+  /// @throws InputError on out-of-range indices, NaN, no faces, leaf_size < 1.
+  void build(ConstRef<MatX3> V, const MatX3i& F, int leaf_size = 4);
+
+  /// New vertex positions (same #V, same topology); copies V and recomputes every box bottom-up.
+  /// No allocation. @throws InputError if #V changed or V is not finite.
+  void refit(ConstRef<MatX3> V);
+
+  /// Closest triangle to p whose distance is ≤ max_distance [m]. Ties in distance go to the
+  /// smaller triangle index, whatever the tree layout. Returns false (hit untouched) if none.
+  bool closest(const Vec3& p, double max_distance, TriangleHit& hit) const;
+
+  /// Every triangle within max_distance of p, sorted by (distance, triangle index). `out` is
+  /// cleared first (its capacity is reused).
+  void within(const Vec3& p, double max_distance, std::vector<TriangleHit>& out) const;
+
+  /// Unit face normal (V_j − V_i) × (V_k − V_i) / ‖·‖ at the current positions (zero if degenerate).
+  Vec3 face_normal(int triangle) const;
+
+  int num_faces() const { return static_cast<int>(F_.rows()); }
+  int num_nodes() const { return static_cast<int>(nodes_.size()); }
+  const MatX3i& faces() const { return F_; }
+  /// The positions of the last build/refit.
+  const MatX3& vertices() const { return V_; }
+
+ private:
+  struct Node {
+    Vec3 lo, hi;
+    int first = 0, count = 0;  // faces order_[first, first + count) under this node
+    int left = -1, right = -1;  // children (both -1 for a leaf); always > this node's index
+  };
+  int build_node(int first, int count, const MatX3& centroids, int leaf_size);
+  void leaf_box(Node& n) const;
+
+  MatX3 V_;
+  MatX3i F_;
+  std::vector<Node> nodes_;
+  std::vector<int> order_;
+};
+
+/// Brute-force reference: closest triangle over all faces (same tie rule). For tests.
+bool closest_triangle_brute_force(ConstRef<MatX3> V, const MatX3i& F, const Vec3& p,
+                                  double max_distance, TriangleHit& hit);
+
+}  // namespace hyplan

@@ -1,0 +1,58 @@
+#include "hyplan/collision/probe_contact.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "hyplan/core/check.hpp"
+
+namespace hyplan {
+
+MatX3 capsule_samples(const Vec3& p0, const Vec3& p1, int n) {
+  HYPLAN_THROW_UNLESS(n >= 2, "capsule_samples: expected n ≥ 2, got " << n);
+  MatX3 S(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double t = double(i) / double(n - 1);
+    S.row(i) = ((1.0 - t) * p0 + t * p1).transpose();
+  }
+  return S;
+}
+
+void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double radius,
+                     const ContactOptions& opts, std::vector<Contact>& contacts) {
+  HYPLAN_THROW_UNLESS(std::isfinite(radius) && radius >= 0.0,
+                      "detect_contacts: radius: expected ≥ 0, got " << radius);
+  HYPLAN_THROW_UNLESS(std::isfinite(opts.alarm_distance) && opts.alarm_distance >= 0.0,
+                      "detect_contacts: alarm_distance: expected ≥ 0, got " << opts.alarm_distance);
+  HYPLAN_THROW_UNLESS(samples.allFinite(), "detect_contacts: expected finite probe sample points");
+  contacts.clear();
+  const double reach = opts.alarm_distance + radius;
+  const double sign = opts.flip_normals ? -1.0 : 1.0;
+  for (int i = 0; i < samples.rows(); ++i) {
+    const Vec3 x = samples.row(i).transpose();
+    TriangleHit hit;
+    if (!wall.closest(x, reach, hit)) continue;
+    Contact c;
+    c.sample = i;
+    c.triangle = hit.triangle;
+    c.bary = hit.bary;
+    c.p_wall = hit.point;
+    c.normal = sign * wall.face_normal(hit.triangle);
+    c.gap = c.normal.dot(x - hit.point) - radius;
+    contacts.push_back(c);
+  }
+  if (!opts.one_contact_per_triangle || contacts.size() < 2) return;
+
+  // per triangle keep the smallest gap, then restore sample order (in-place sorts, no allocation)
+  std::sort(contacts.begin(), contacts.end(), [](const Contact& a, const Contact& b) {
+    if (a.triangle != b.triangle) return a.triangle < b.triangle;
+    if (a.gap != b.gap) return a.gap < b.gap;
+    return a.sample < b.sample;
+  });
+  auto last = std::unique(contacts.begin(), contacts.end(),
+                          [](const Contact& a, const Contact& b) { return a.triangle == b.triangle; });
+  contacts.erase(last, contacts.end());
+  std::sort(contacts.begin(), contacts.end(),
+            [](const Contact& a, const Contact& b) { return a.sample < b.sample; });
+}
+
+}  // namespace hyplan

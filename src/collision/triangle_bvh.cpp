@@ -1,0 +1,210 @@
+#include "hyplan/collision/triangle_bvh.hpp"
+
+#include <algorithm>
+#include <array>
+#include <limits>
+#include <numeric>
+
+#include "hyplan/core/check.hpp"
+
+namespace hyplan {
+
+namespace {
+
+// a better candidate: strictly nearer, or as near with a smaller index (layout-independent ties)
+inline bool better(double d2, int t, double best_d2, int best_t) {
+  return best_t < 0 || d2 < best_d2 || (d2 == best_d2 && t < best_t);
+}
+
+inline bool hit_less(const TriangleHit& x, const TriangleHit& y) {
+  return x.squared_distance < y.squared_distance ||
+         (x.squared_distance == y.squared_distance && x.triangle < y.triangle);
+}
+
+inline ClosestPoint triangle_query(const MatX3& V, const MatX3i& F, int t, const Vec3& p) {
+  return closest_point_on_triangle(p, V.row(F(t, 0)).transpose(), V.row(F(t, 1)).transpose(),
+                                   V.row(F(t, 2)).transpose());
+}
+
+// traversal stack: median splits keep the depth ≤ log2(#F) + 1
+constexpr int kStackSize = 96;
+
+}  // namespace
+
+void TriangleBvh::build(ConstRef<MatX3> V, const MatX3i& F, int leaf_size) {
+  HYPLAN_THROW_UNLESS(leaf_size >= 1, "TriangleBvh::build: leaf_size: expected ≥ 1, got " << leaf_size);
+  HYPLAN_THROW_UNLESS(F.rows() > 0, "TriangleBvh::build: expected at least one face");
+  TriangleMesh check{V, F};
+  validate_triangle_mesh(check, "TriangleBvh::build");
+  V_ = V;
+  F_ = F;
+  const int nf = static_cast<int>(F.rows());
+  MatX3 centroids(nf, 3);
+  for (int t = 0; t < nf; ++t)
+    centroids.row(t) = (V.row(F(t, 0)) + V.row(F(t, 1)) + V.row(F(t, 2))) / 3.0;
+  order_.resize(static_cast<size_t>(nf));
+  std::iota(order_.begin(), order_.end(), 0);
+  nodes_.clear();
+  nodes_.reserve(static_cast<size_t>(2 * (nf / leaf_size + 1)));
+  build_node(0, nf, centroids, leaf_size);
+  refit(V);
+}
+
+int TriangleBvh::build_node(int first, int count, const MatX3& centroids, int leaf_size) {
+  const int id = static_cast<int>(nodes_.size());
+  nodes_.emplace_back();
+  nodes_[size_t(id)].first = first;
+  nodes_[size_t(id)].count = count;
+  if (count <= leaf_size) return id;
+
+  // split at the median centroid along the widest centroid extent
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (int i = first; i < first + count; ++i) {
+    const Vec3 c = centroids.row(order_[size_t(i)]).transpose();
+    lo = lo.cwiseMin(c);
+    hi = hi.cwiseMax(c);
+  }
+  int axis = 0;
+  (hi - lo).maxCoeff(&axis);
+  const int half = count / 2;
+  auto b = order_.begin() + first;
+  std::nth_element(b, b + half, b + count, [&](int x, int y) {
+    const double cx = centroids(x, axis), cy = centroids(y, axis);
+    return cx < cy || (cx == cy && x < y);
+  });
+  const int left = build_node(first, half, centroids, leaf_size);
+  const int right = build_node(first + half, count - half, centroids, leaf_size);
+  nodes_[size_t(id)].left = left;
+  nodes_[size_t(id)].right = right;
+  return id;
+}
+
+void TriangleBvh::leaf_box(Node& n) const {
+  n.lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+  n.hi = -n.lo;
+  for (int i = n.first; i < n.first + n.count; ++i) {
+    const int t = order_[size_t(i)];
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 v = V_.row(F_(t, k)).transpose();
+      n.lo = n.lo.cwiseMin(v);
+      n.hi = n.hi.cwiseMax(v);
+    }
+  }
+}
+
+void TriangleBvh::refit(ConstRef<MatX3> V) {
+  HYPLAN_THROW_UNLESS(V.rows() == V_.rows(), "TriangleBvh::refit: expected " << V_.rows()
+                                                 << " vertices (the built topology), got " << V.rows());
+  HYPLAN_THROW_UNLESS(V.allFinite(), "TriangleBvh::refit: expected finite vertex positions");
+  V_ = V;
+  // children have larger indices than their parent: a reverse sweep is bottom-up
+  for (int i = static_cast<int>(nodes_.size()) - 1; i >= 0; --i) {
+    Node& n = nodes_[size_t(i)];
+    if (n.left < 0) {
+      leaf_box(n);
+    } else {
+      n.lo = nodes_[size_t(n.left)].lo.cwiseMin(nodes_[size_t(n.right)].lo);
+      n.hi = nodes_[size_t(n.left)].hi.cwiseMax(nodes_[size_t(n.right)].hi);
+    }
+  }
+}
+
+bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit) const {
+  if (nodes_.empty() || !(max_distance >= 0.0)) return false;
+  double best_d2 = max_distance * max_distance;
+  int best_t = -1;
+  ClosestPoint best_cp;
+  std::array<int, kStackSize> stack;
+  int top = 0;
+  stack[size_t(top++)] = 0;
+  while (top > 0) {
+    const Node& n = nodes_[size_t(stack[size_t(--top)])];
+    // strict test keeps boxes that may hold an equally near triangle of smaller index
+    if (point_box_squared_distance(p, n.lo, n.hi) > best_d2) continue;
+    if (n.left < 0) {
+      for (int i = n.first; i < n.first + n.count; ++i) {
+        const int t = order_[size_t(i)];
+        const ClosestPoint cp = triangle_query(V_, F_, t, p);
+        if (cp.squared_distance <= best_d2 && better(cp.squared_distance, t, best_d2, best_t)) {
+          best_d2 = cp.squared_distance;
+          best_t = t;
+          best_cp = cp;
+        }
+      }
+      continue;
+    }
+    // visit the nearer child first (pushed last)
+    const Node& l = nodes_[size_t(n.left)];
+    const Node& r = nodes_[size_t(n.right)];
+    const double dl = point_box_squared_distance(p, l.lo, l.hi);
+    const double dr = point_box_squared_distance(p, r.lo, r.hi);
+    HYPLAN_DEMAND(top + 2 <= kStackSize);
+    if (dl <= dr) {
+      stack[size_t(top++)] = n.right;
+      stack[size_t(top++)] = n.left;
+    } else {
+      stack[size_t(top++)] = n.left;
+      stack[size_t(top++)] = n.right;
+    }
+  }
+  if (best_t < 0) return false;
+  hit.triangle = best_t;
+  hit.squared_distance = best_d2;
+  hit.point = best_cp.point;
+  hit.bary = best_cp.bary;
+  return true;
+}
+
+void TriangleBvh::within(const Vec3& p, double max_distance, std::vector<TriangleHit>& out) const {
+  out.clear();
+  if (nodes_.empty() || !(max_distance >= 0.0)) return;
+  const double r2 = max_distance * max_distance;
+  std::array<int, kStackSize> stack;
+  int top = 0;
+  stack[size_t(top++)] = 0;
+  while (top > 0) {
+    const Node& n = nodes_[size_t(stack[size_t(--top)])];
+    if (point_box_squared_distance(p, n.lo, n.hi) > r2) continue;
+    if (n.left < 0) {
+      for (int i = n.first; i < n.first + n.count; ++i) {
+        const int t = order_[size_t(i)];
+        const ClosestPoint cp = triangle_query(V_, F_, t, p);
+        if (cp.squared_distance <= r2) out.push_back({t, cp.squared_distance, cp.point, cp.bary});
+      }
+      continue;
+    }
+    HYPLAN_DEMAND(top + 2 <= kStackSize);
+    stack[size_t(top++)] = n.left;
+    stack[size_t(top++)] = n.right;
+  }
+  std::sort(out.begin(), out.end(), hit_less);
+}
+
+Vec3 TriangleBvh::face_normal(int t) const {
+  HYPLAN_ASSERT(t >= 0 && t < F_.rows());
+  const Vec3 a = V_.row(F_(t, 0)).transpose();
+  const Vec3 n = (V_.row(F_(t, 1)).transpose() - a).cross(V_.row(F_(t, 2)).transpose() - a);
+  const double len = n.norm();
+  return len > 0.0 ? Vec3(n / len) : Vec3::Zero();
+}
+
+bool closest_triangle_brute_force(ConstRef<MatX3> V, const MatX3i& F, const Vec3& p,
+                                  double max_distance, TriangleHit& hit) {
+  const MatX3 W = V;
+  double best_d2 = max_distance * max_distance;
+  int best_t = -1;
+  ClosestPoint best_cp;
+  for (int t = 0; t < F.rows(); ++t) {
+    const ClosestPoint cp = triangle_query(W, F, t, p);
+    if (cp.squared_distance <= best_d2 && better(cp.squared_distance, t, best_d2, best_t)) {
+      best_d2 = cp.squared_distance;
+      best_t = t;
+      best_cp = cp;
+    }
+  }
+  if (best_t < 0) return false;
+  hit = {best_t, best_d2, best_cp.point, best_cp.bary};
+  return true;
+}
+
+}  // namespace hyplan

@@ -1,0 +1,134 @@
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "collision/mesh_fixtures.hpp"
+#include "hyplan/collision/triangle_bvh.hpp"
+#include "hyplan/core/check.hpp"
+
+using namespace hyplan;
+
+namespace {
+
+TriangleMesh triangle_soup(int n, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  TriangleMesh m;
+  m.V.resize(3 * n, 3);
+  m.F.resize(n, 3);
+  for (int t = 0; t < n; ++t) {
+    const Vec3 c(u(rng), u(rng), u(rng));
+    for (int k = 0; k < 3; ++k) m.V.row(3 * t + k) = (c + 0.15 * Vec3(u(rng), u(rng), u(rng))).transpose();
+    m.F.row(t) << 3 * t, 3 * t + 1, 3 * t + 2;
+  }
+  return m;
+}
+
+// smooth large deformation plus noise, same topology
+MatX3 deform(const MatX3& V, std::mt19937& rng, double amp) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  MatX3 W = V;
+  for (int i = 0; i < V.rows(); ++i) {
+    const Vec3 x = V.row(i).transpose();
+    W.row(i) += (amp * Vec3(std::sin(3 * x.y()), 0.5 * x.x() * x.z(), std::cos(2 * x.x()) - 1) +
+                 0.1 * amp * Vec3(u(rng), u(rng), u(rng)))
+                    .transpose();
+  }
+  return W;
+}
+
+void compare_with_brute_force(const TriangleBvh& bvh, const MatX3& V, const MatX3i& F,
+                              std::mt19937& rng, double max_distance) {
+  std::uniform_real_distribution<double> u(-1.6, 1.6);
+  std::vector<TriangleHit> all;
+  for (int q = 0; q < 300; ++q) {
+    const Vec3 p(u(rng), u(rng), u(rng));
+    TriangleHit a, b;
+    const bool fa = bvh.closest(p, max_distance, a);
+    const bool fb = closest_triangle_brute_force(V, F, p, max_distance, b);
+    ASSERT_EQ(fa, fb) << p.transpose();
+    if (fa) {
+      EXPECT_EQ(a.triangle, b.triangle);
+      EXPECT_EQ(a.squared_distance, b.squared_distance);
+      EXPECT_EQ(a.point, b.point);
+      EXPECT_EQ(a.bary, b.bary);
+    }
+    // all-within: same set as brute force, sorted
+    const double r = std::isfinite(max_distance) ? max_distance : 0.3;
+    bvh.within(p, r, all);
+    std::vector<int> expect;
+    for (int t = 0; t < F.rows(); ++t) {
+      TriangleHit h;
+      MatX3i one = F.row(t);
+      if (closest_triangle_brute_force(V, one, p, r, h)) expect.push_back(t);
+    }
+    std::vector<int> got;
+    for (const TriangleHit& h : all) got.push_back(h.triangle);
+    EXPECT_TRUE(std::is_sorted(all.begin(), all.end(), [](const TriangleHit& x, const TriangleHit& y) {
+      return x.squared_distance < y.squared_distance;
+    }));
+    std::sort(got.begin(), got.end());
+    EXPECT_EQ(got, expect);
+    if (fa && !all.empty() && r >= max_distance) {
+      EXPECT_EQ(all.front().triangle, a.triangle);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(TriangleBvh, EqualsBruteForceBeforeAndAfterRefit) {
+  std::mt19937 rng(42);
+  std::vector<TriangleMesh> meshes = {test::icosphere(1.0, 3), test::torus(0.9, 0.3, 40, 16),
+                                      triangle_soup(500, rng), test::tube(0.5, 2.0, 24, 30)};
+  meshes[3].V.col(0).array() -= 1.0;
+  for (const TriangleMesh& m : meshes) {
+    for (int leaf : {1, 4}) {
+      TriangleBvh bvh;
+      bvh.build(m.V, m.F, leaf);
+      for (double dmax : {std::numeric_limits<double>::infinity(), 0.2})
+        compare_with_brute_force(bvh, m.V, m.F, rng, dmax);
+      const MatX3 W = deform(m.V, rng, 0.3);
+      bvh.refit(W);
+      for (double dmax : {std::numeric_limits<double>::infinity(), 0.2})
+        compare_with_brute_force(bvh, W, m.F, rng, dmax);
+    }
+  }
+}
+
+TEST(TriangleBvh, TiesGoToTheSmallestTriangleIndex) {
+  const TriangleMesh s = test::icosphere(1.0, 2);
+  TriangleBvh bvh;
+  bvh.build(s.V, s.F, 2);
+  for (int v = 0; v < s.V.rows(); v += 7) {
+    // at a vertex every incident face is at distance 0
+    int smallest = -1;
+    for (int t = 0; t < s.F.rows() && smallest < 0; ++t)
+      if ((s.F.row(t).array() == v).any()) smallest = t;
+    TriangleHit h;
+    ASSERT_TRUE(bvh.closest(s.V.row(v).transpose(), 0.1, h));
+    EXPECT_EQ(h.squared_distance, 0.0);
+    EXPECT_EQ(h.triangle, smallest);
+  }
+}
+
+TEST(TriangleBvh, AlarmDistanceAndInputErrors) {
+  const TriangleMesh s = test::icosphere(1.0, 2);
+  TriangleBvh bvh;
+  bvh.build(s.V, s.F);
+  TriangleHit h;
+  h.triangle = 77;
+  EXPECT_FALSE(bvh.closest(Vec3(0, 0, 0), 0.5, h));  // centre: 0.9+ from every face
+  EXPECT_EQ(h.triangle, 77);
+  EXPECT_TRUE(bvh.closest(Vec3(0, 0, 0), 1.0, h));
+  EXPECT_THROW(bvh.refit(s.V.topRows(5)), InputError);
+  MatX3 bad = s.V;
+  bad(0, 0) = std::nan("");
+  EXPECT_THROW(bvh.refit(bad), InputError);
+  MatX3i badF = s.F;
+  badF(0, 0) = int(s.V.rows());
+  EXPECT_THROW(bvh.build(s.V, badF), InputError);
+  EXPECT_THROW(bvh.build(s.V, MatX3i(0, 3)), InputError);
+}

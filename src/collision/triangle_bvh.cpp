@@ -21,7 +21,8 @@ inline bool hit_less(const TriangleHit& x, const TriangleHit& y) {
          (x.squared_distance == y.squared_distance && x.triangle < y.triangle);
 }
 
-inline ClosestPoint triangle_query(const MatX3& V, const MatX3i& F, int t, const Vec3& p) {
+template <typename Positions>
+inline ClosestPoint triangle_query(const Positions& V, const MatX3i& F, int t, const Vec3& p) {
   return closest_point_on_triangle(p, V.row(F(t, 0)).transpose(), V.row(F(t, 1)).transpose(),
                                    V.row(F(t, 2)).transpose());
 }
@@ -190,12 +191,11 @@ Vec3 TriangleBvh::face_normal(int t) const {
 
 bool closest_triangle_brute_force(ConstRef<MatX3> V, const MatX3i& F, const Vec3& p,
                                   double max_distance, TriangleHit& hit) {
-  const MatX3 W = V;
   double best_d2 = max_distance * max_distance;
   int best_t = -1;
   ClosestPoint best_cp;
   for (int t = 0; t < F.rows(); ++t) {
-    const ClosestPoint cp = triangle_query(W, F, t, p);
+    const ClosestPoint cp = triangle_query(V, F, t, p);
     if (cp.squared_distance <= best_d2 && better(cp.squared_distance, t, best_d2, best_t)) {
       best_d2 = cp.squared_distance;
       best_t = t;

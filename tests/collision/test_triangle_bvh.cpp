@@ -60,9 +60,10 @@ void compare_with_brute_force(const TriangleBvh& bvh, const MatX3& V, const MatX
     bvh.within(p, r, all);
     std::vector<int> expect;
     for (int t = 0; t < F.rows(); ++t) {
-      TriangleHit h;
-      MatX3i one = F.row(t);
-      if (closest_triangle_brute_force(V, one, p, r, h)) expect.push_back(t);
+      const ClosestPoint cp = closest_point_on_triangle(p, V.row(F(t, 0)).transpose(),
+                                                        V.row(F(t, 1)).transpose(),
+                                                        V.row(F(t, 2)).transpose());
+      if (cp.squared_distance <= r * r) expect.push_back(t);
     }
     std::vector<int> got;
     for (const TriangleHit& h : all) got.push_back(h.triangle);

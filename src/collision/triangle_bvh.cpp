@@ -110,7 +110,8 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
   }
 }
 
-bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit) const {
+bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
+                          BvhQueryStats* stats) const {
   if (nodes_.empty() || !(max_distance >= 0.0)) return false;
   double best_d2 = max_distance * max_distance;
   int best_t = -1;
@@ -120,12 +121,14 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit) 
   stack[size_t(top++)] = 0;
   while (top > 0) {
     const Node& n = nodes_[size_t(stack[size_t(--top)])];
+    if (stats) ++stats->nodes_visited;
     // strict test keeps boxes that may hold an equally near triangle of smaller index
     if (point_box_squared_distance(p, n.lo, n.hi) > best_d2) continue;
     if (n.left < 0) {
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
         const ClosestPoint cp = triangle_query(V_, F_, t, p);
+        if (stats) ++stats->triangles_tested;
         if (cp.squared_distance <= best_d2 && better(cp.squared_distance, t, best_d2, best_t)) {
           best_d2 = cp.squared_distance;
           best_t = t;

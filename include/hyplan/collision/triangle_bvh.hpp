@@ -19,6 +19,12 @@ struct TriangleHit {
   Vec3 bary = Vec3::Zero();       ///< its barycentric coordinates on (F(t,0), F(t,1), F(t,2))
 };
 
+/// Work done by queries (accumulated, for profiling).
+struct BvhQueryStats {
+  long long nodes_visited = 0;
+  long long triangles_tested = 0;
+};
+
 class TriangleBvh {
  public:
   TriangleBvh() = default;
@@ -36,7 +42,8 @@ class TriangleBvh {
 
   /// Closest triangle to p whose distance is ≤ max_distance [m]. Ties in distance go to the
   /// smaller triangle index, whatever the tree layout. Returns false (hit untouched) if none.
-  bool closest(const Vec3& p, double max_distance, TriangleHit& hit) const;
+  bool closest(const Vec3& p, double max_distance, TriangleHit& hit,
+               BvhQueryStats* stats = nullptr) const;
 
   /// Every triangle within max_distance of p, sorted by (distance, triangle index). `out` is
   /// cleared first (its capacity is reused).

@@ -48,8 +48,9 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
     if (a.gap != b.gap) return a.gap < b.gap;
     return a.sample < b.sample;
   });
-  auto last = std::unique(contacts.begin(), contacts.end(),
-                          [](const Contact& a, const Contact& b) { return a.triangle == b.triangle; });
+  auto last = std::unique(contacts.begin(), contacts.end(), [](const Contact& a, const Contact& b) {
+    return a.triangle == b.triangle;
+  });
   contacts.erase(last, contacts.end());
   std::sort(contacts.begin(), contacts.end(),
             [](const Contact& a, const Contact& b) { return a.sample < b.sample; });

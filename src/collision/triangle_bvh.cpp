@@ -33,7 +33,8 @@ constexpr int kStackSize = 96;
 }  // namespace
 
 void TriangleBvh::build(ConstRef<MatX3> V, const MatX3i& F, int leaf_size) {
-  HYPLAN_THROW_UNLESS(leaf_size >= 1, "TriangleBvh::build: leaf_size: expected ≥ 1, got " << leaf_size);
+  HYPLAN_THROW_UNLESS(leaf_size >= 1,
+                      "TriangleBvh::build: leaf_size: expected ≥ 1, got " << leaf_size);
   HYPLAN_THROW_UNLESS(F.rows() > 0, "TriangleBvh::build: expected at least one face");
   TriangleMesh check{V, F};
   validate_triangle_mesh(check, "TriangleBvh::build");
@@ -94,8 +95,9 @@ void TriangleBvh::leaf_box(Node& n) const {
 }
 
 void TriangleBvh::refit(ConstRef<MatX3> V) {
-  HYPLAN_THROW_UNLESS(V.rows() == V_.rows(), "TriangleBvh::refit: expected " << V_.rows()
-                                                 << " vertices (the built topology), got " << V.rows());
+  HYPLAN_THROW_UNLESS(V.rows() == V_.rows(),
+                      "TriangleBvh::refit: expected "
+                          << V_.rows() << " vertices (the built topology), got " << V.rows());
   HYPLAN_THROW_UNLESS(V.allFinite(), "TriangleBvh::refit: expected finite vertex positions");
   V_ = V;
   // children have larger indices than their parent: a reverse sweep is bottom-up

@@ -9,10 +9,10 @@
 #include <unordered_map>
 #include <vector>
 
-#include <assimp/Exporter.hpp>
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/io/triangle_mesh.hpp"
@@ -78,9 +78,9 @@ std::unique_ptr<aiScene> make_scene(const TriangleMesh& mesh) {
   scene->mRootNode->mNumMeshes = 1;
   scene->mRootNode->mMeshes = new unsigned[1]{0};
   scene->mNumMaterials = 1;
-  scene->mMaterials = new aiMaterial*[1]{new aiMaterial()};
+  scene->mMaterials = new aiMaterial* [1] { new aiMaterial() };
   scene->mNumMeshes = 1;
-  scene->mMeshes = new aiMesh*[1]{new aiMesh()};
+  scene->mMeshes = new aiMesh* [1] { new aiMesh() };
   aiMesh* m = scene->mMeshes[0];
   m->mName = aiString("hyplan_mesh");
   m->mMaterialIndex = 0;
@@ -88,39 +88,41 @@ std::unique_ptr<aiScene> make_scene(const TriangleMesh& mesh) {
   m->mNumVertices = unsigned(mesh.V.rows());
   m->mVertices = new aiVector3D[m->mNumVertices];
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i)
-    m->mVertices[i] = aiVector3D(ai_real(mesh.V(i, 0)), ai_real(mesh.V(i, 1)), ai_real(mesh.V(i, 2)));
+    m->mVertices[i] =
+        aiVector3D(ai_real(mesh.V(i, 0)), ai_real(mesh.V(i, 1)), ai_real(mesh.V(i, 2)));
   m->mNumFaces = unsigned(mesh.F.rows());
   m->mFaces = new aiFace[m->mNumFaces];
   for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
     m->mFaces[f].mNumIndices = 3;
-    m->mFaces[f].mIndices = new unsigned[3]{unsigned(mesh.F(f, 0)), unsigned(mesh.F(f, 1)),
-                                            unsigned(mesh.F(f, 2))};
+    m->mFaces[f].mIndices =
+        new unsigned[3]{unsigned(mesh.F(f, 0)), unsigned(mesh.F(f, 1)), unsigned(mesh.F(f, 2))};
   }
   return scene;
 }
 
 void export_scene(const std::filesystem::path& path, const TriangleMesh& mesh, const char* format) {
   validate_triangle_mesh(mesh, "write_triangle_mesh: " + path.string());
-  HYPLAN_THROW_UNLESS(mesh.F.rows() > 0, "write_triangle_mesh: " << path.string()
-                                                                 << ": expected at least one face");
+  HYPLAN_THROW_UNLESS(mesh.F.rows() > 0,
+                      "write_triangle_mesh: " << path.string() << ": expected at least one face");
   std::unique_ptr<aiScene> scene = make_scene(mesh);
   Assimp::Exporter exporter;
   const aiReturn rc = exporter.Export(scene.get(), format, path.string());
-  HYPLAN_THROW_UNLESS(rc == aiReturn_SUCCESS, "write_triangle_mesh: " << path.string()
-                                                  << ": assimp export (" << format
-                                                  << ") failed: " << exporter.GetErrorString());
+  HYPLAN_THROW_UNLESS(rc == aiReturn_SUCCESS,
+                      "write_triangle_mesh: " << path.string() << ": assimp export (" << format
+                                              << ") failed: " << exporter.GetErrorString());
 }
 
 }  // namespace
 
 void validate_triangle_mesh(const TriangleMesh& mesh, const std::string& what) {
-  HYPLAN_THROW_UNLESS(mesh.V.allFinite(), what << ": expected finite vertex coordinates, got NaN/Inf");
+  HYPLAN_THROW_UNLESS(mesh.V.allFinite(),
+                      what << ": expected finite vertex coordinates, got NaN/Inf");
   const int nv = int(mesh.V.rows());
   for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
     for (int c = 0; c < 3; ++c)
-      HYPLAN_THROW_UNLESS(mesh.F(f, c) >= 0 && mesh.F(f, c) < nv,
-                          what << ": face " << f << " index " << mesh.F(f, c)
-                               << " out of range [0, " << nv << ")");
+      HYPLAN_THROW_UNLESS(
+          mesh.F(f, c) >= 0 && mesh.F(f, c) < nv,
+          what << ": face " << f << " index " << mesh.F(f, c) << " out of range [0, " << nv << ")");
 }
 
 TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshReadOptions& opts) {
@@ -133,20 +135,22 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
 
   Assimp::Importer importer;
   // normals, texture coordinates and colours would keep STL's per-face vertices apart
-  importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS, aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
-                                                          aiComponent_COLORS | aiComponent_TEXCOORDS |
-                                                          aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
-                                                          aiComponent_TEXTURES | aiComponent_LIGHTS |
-                                                          aiComponent_CAMERAS);
+  importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS,
+                              aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
+                                  aiComponent_COLORS | aiComponent_TEXCOORDS |
+                                  aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
+                                  aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS);
   const aiScene* scene = importer.ReadFile(
       name, aiProcess_RemoveComponent | aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
-  HYPLAN_THROW_UNLESS(scene != nullptr && scene->mRootNode != nullptr,
-                      "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
+  HYPLAN_THROW_UNLESS(
+      scene != nullptr && scene->mRootNode != nullptr,
+      "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
 
   std::vector<Vec3> verts;
   std::vector<std::array<int, 3>> faces;
   collect_node(scene, scene->mRootNode, aiMatrix4x4(), verts, faces);
-  HYPLAN_THROW_UNLESS(!faces.empty(), "read_triangle_mesh: " << name << ": expected triangles, got none ("
+  HYPLAN_THROW_UNLESS(!faces.empty(), "read_triangle_mesh: " << name
+                                                             << ": expected triangles, got none ("
                                                              << verts.size() << " vertices)");
 
   TriangleMesh raw;
@@ -157,10 +161,10 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
     raw.F.row(Eigen::Index(f)) << faces[f][0], faces[f][1], faces[f][2];
 
   for (Eigen::Index i = 0; i < raw.V.rows(); ++i)
-    HYPLAN_THROW_UNLESS(raw.V.row(i).allFinite(), "read_triangle_mesh: " << name
-                                                      << ": expected finite coordinates, vertex " << i
-                                                      << " is (" << raw.V(i, 0) << ", " << raw.V(i, 1)
-                                                      << ", " << raw.V(i, 2) << ")");
+    HYPLAN_THROW_UNLESS(raw.V.row(i).allFinite(),
+                        "read_triangle_mesh: " << name << ": expected finite coordinates, vertex "
+                                               << i << " is (" << raw.V(i, 0) << ", " << raw.V(i, 1)
+                                               << ", " << raw.V(i, 2) << ")");
   raw.V *= opts.scale;
 
   // assimp welds within one aiMesh only; this welds across meshes too
@@ -177,14 +181,14 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
     }
   }
   if (degenerate > 0) {
-    HYPLAN_THROW_UNLESS(opts.drop_degenerate_faces,
-                        "read_triangle_mesh: " << name << ": expected non-degenerate triangles, got "
-                                               << degenerate << " of " << mesh.F.rows()
-                                               << " faces with zero area (first: face " << first_bad
-                                               << "); set drop_degenerate_faces to drop them");
+    HYPLAN_THROW_UNLESS(
+        opts.drop_degenerate_faces,
+        "read_triangle_mesh: " << name << ": expected non-degenerate triangles, got " << degenerate
+                               << " of " << mesh.F.rows() << " faces with zero area (first: face "
+                               << first_bad << "); set drop_degenerate_faces to drop them");
     mesh = remove_faces(mesh, keep);
-    HYPLAN_THROW_UNLESS(mesh.F.rows() > 0, "read_triangle_mesh: " << name
-                                                                  << ": all faces are degenerate");
+    HYPLAN_THROW_UNLESS(mesh.F.rows() > 0,
+                        "read_triangle_mesh: " << name << ": all faces are degenerate");
   }
   return mesh;
 }
@@ -192,14 +196,21 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
 void write_triangle_mesh(const std::filesystem::path& path, const TriangleMesh& mesh) {
   const std::string ext = lower_ext(path);
   const char* format = nullptr;
-  if (ext == ".stl") format = "stlb";
-  else if (ext == ".obj") format = "objnomtl";
-  else if (ext == ".ply") format = "ply";
-  else if (ext == ".glb") format = "glb2";
-  else if (ext == ".gltf") format = "gltf2";
-  HYPLAN_THROW_UNLESS(format != nullptr, "write_triangle_mesh: " << path.string()
-                                             << ": expected extension .stl, .obj, .ply, .glb or .gltf, got '"
-                                             << ext << "'");
+  if (ext == ".stl")
+    format = "stlb";
+  else if (ext == ".obj")
+    format = "objnomtl";
+  else if (ext == ".ply")
+    format = "ply";
+  else if (ext == ".glb")
+    format = "glb2";
+  else if (ext == ".gltf")
+    format = "gltf2";
+  HYPLAN_THROW_UNLESS(
+      format != nullptr,
+      "write_triangle_mesh: " << path.string()
+                              << ": expected extension .stl, .obj, .ply, .glb or .gltf, got '"
+                              << ext << "'");
   export_scene(path, mesh, format);
 }
 
@@ -341,16 +352,20 @@ MeshCheckReport mesh_check(const TriangleMesh& mesh, double rel_area_tol) {
     const int e[3][2] = {{i, j}, {j, k}, {k, i}};
     for (const auto& uv : e) {
       if (uv[0] == uv[1]) continue;
-      const auto lo = std::uint64_t(std::min(uv[0], uv[1])), hi = std::uint64_t(std::max(uv[0], uv[1]));
+      const auto lo = std::uint64_t(std::min(uv[0], uv[1])),
+                 hi = std::uint64_t(std::max(uv[0], uv[1]));
       Uses& u = edges[(lo << 32) | hi];
       (uv[0] < uv[1] ? u.fwd : u.bwd)++;
     }
   }
   for (const auto& [key, u] : edges) {
     const int n = u.fwd + u.bwd;
-    if (n == 1) ++r.boundary_edges;
-    else if (n > 2) ++r.nonmanifold_edges;
-    else if (u.fwd != 1) ++r.inconsistent_edges;
+    if (n == 1)
+      ++r.boundary_edges;
+    else if (n > 2)
+      ++r.nonmanifold_edges;
+    else if (u.fwd != 1)
+      ++r.inconsistent_edges;
   }
   r.orientation_consistent = r.inconsistent_edges == 0;
   return r;

@@ -18,11 +18,20 @@ std::string xml_escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -48,17 +57,17 @@ void require_finite(const Eigen::DenseBase<Derived>& a, const std::string& file,
                     const std::string& array) {
   for (Eigen::Index i = 0; i < a.rows(); ++i)
     for (Eigen::Index j = 0; j < a.cols(); ++j)
-      HYPLAN_THROW_UNLESS(std::isfinite(a(i, j)), file << ": array '" << array
-                                                      << "': expected finite values, got "
-                                                      << a(i, j) << " at row " << i << ", column "
-                                                      << j);
+      HYPLAN_THROW_UNLESS(std::isfinite(a(i, j)),
+                          file << ": array '" << array << "': expected finite values, got "
+                               << a(i, j) << " at row " << i << ", column " << j);
 }
 
 void check_fields(const std::vector<VtkField>& fields, Eigen::Index rows, const std::string& file,
                   const char* where) {
   std::set<std::string> names;
   for (const VtkField& f : fields) {
-    HYPLAN_THROW_UNLESS(!f.name.empty(), file << ": " << where << ": expected a non-empty array name");
+    HYPLAN_THROW_UNLESS(!f.name.empty(),
+                        file << ": " << where << ": expected a non-empty array name");
     HYPLAN_THROW_UNLESS(names.insert(f.name).second,
                         file << ": " << where << ": duplicate array name '" << f.name << "'");
     HYPLAN_THROW_UNLESS(f.values.rows() == rows && f.values.cols() >= 1,
@@ -152,8 +161,8 @@ void write_atomically(const std::filesystem::path& path, const std::string& cont
   const std::filesystem::path tmp = dir / tmp_name;
   {
     std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
-    HYPLAN_THROW_UNLESS(os.good(), path.string() << ": cannot open '" << tmp.string()
-                                                 << "' for writing");
+    HYPLAN_THROW_UNLESS(os.good(), path.string()
+                                       << ": cannot open '" << tmp.string() << "' for writing");
     os.write(content.data(), std::streamsize(content.size()));
     os.flush();
     if (!os.good()) {
@@ -284,7 +293,8 @@ void write_pvd(const std::filesystem::path& path, const std::vector<PvdEntry>& e
   for (size_t i = 0; i < entries.size(); ++i) {
     const PvdEntry& e = entries[i];
     HYPLAN_THROW_UNLESS(std::isfinite(e.time), file << ": entry " << i << " ('" << e.file
-                                                    << "'): expected a finite time, got " << e.time);
+                                                    << "'): expected a finite time, got "
+                                                    << e.time);
     HYPLAN_THROW_UNLESS(!e.file.empty(), file << ": entry " << i << ": expected a file name");
     out += "    <DataSet timestep=\"";
     put_double(out, e.time);

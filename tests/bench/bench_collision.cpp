@@ -40,8 +40,7 @@ std::vector<MatX3> wall_frames(const MatX3& V) {
 }
 
 const MatX3& capsule() {
-  static const MatX3 S =
-      capsule_samples(Vec3(0.02, 0.0, 0.002), Vec3(0.13, 0.0, 0.0045), 40);
+  static const MatX3 S = capsule_samples(Vec3(0.02, 0.0, 0.002), Vec3(0.13, 0.0, 0.0045), 40);
   return S;
 }
 

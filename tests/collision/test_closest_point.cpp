@@ -2,8 +2,8 @@
 #include <cmath>
 #include <random>
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
 
 #include "hyplan/collision/closest_point.hpp"
 
@@ -59,7 +59,8 @@ TEST(ClosestPoint, MatchesProjectedGradientOnRandomTriangles) {
   auto rv = [&]() { return Vec3(u(rng), u(rng), u(rng)); };
   int regions[7] = {0, 0, 0, 0, 0, 0, 0};
   for (int trial = 0; trial < 400; ++trial) {
-    const Vec3 a = rv(), b = rv(), c = (trial % 10 == 0) ? Vec3(a + 0.01 * rv() + 0.5 * (b - a)) : rv();
+    const Vec3 a = rv(), b = rv(),
+               c = (trial % 10 == 0) ? Vec3(a + 0.01 * rv() + 0.5 * (b - a)) : rv();
     const Vec3 p = 1.5 * rv();
     const ClosestPoint r = closest_point_on_triangle(p, a, b, c);
     ++regions[int(r.region)];

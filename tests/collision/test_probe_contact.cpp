@@ -20,11 +20,16 @@ constexpr double kL = 0.3;
 // offset o < R cos(π/N) from the axis, the nearest face plane is at distance d with
 //   R cos(π/N) − o ≤ d ≤ (R − o) cos(π/N),
 // so gap − (R − o − r) ∈ [−R (1 − cos(π/N)), −(R − o)(1 − cos(π/N))].
-double tessellation_bound(double R, int n) { return R * (1.0 - std::cos(M_PI / n)); }
+double tessellation_bound(double R, int n) {
+  return R * (1.0 - std::cos(M_PI / n));
+}
 
-double axis_offset(const Vec3& x) { return std::hypot(x.y(), x.z()); }
+double axis_offset(const Vec3& x) {
+  return std::hypot(x.y(), x.z());
+}
 
-void expect_contact_consistent(const Contact& c, const TriangleBvh& wall, const MatX3& S, double r) {
+void expect_contact_consistent(const Contact& c, const TriangleBvh& wall, const MatX3& S,
+                               double r) {
   const MatX3& V = wall.vertices();
   const auto f = wall.faces().row(c.triangle);
   const Vec3 q = c.bary[0] * V.row(f[0]).transpose() + c.bary[1] * V.row(f[1]).transpose() +
@@ -48,7 +53,8 @@ TEST(ProbeContact, CapsuleInsideTubeMatchesAnalyticGaps) {
   // a capsule tilted in the tube: each sample has its own offset from the axis
   for (double phi : {0.0, 0.3, 1.9, -2.5}) {
     const Vec3 dir(0, std::cos(phi), std::sin(phi));
-    const MatX3 S = capsule_samples(Vec3(0.05, 0, 0) + 0.002 * dir, Vec3(0.25, 0, 0) + 0.012 * dir, 40);
+    const MatX3 S =
+        capsule_samples(Vec3(0.05, 0, 0) + 0.002 * dir, Vec3(0.25, 0, 0) + 0.012 * dir, 40);
     detect_contacts(wall, S, r, opts, contacts);
     ASSERT_EQ(contacts.size(), 40u);
     for (size_t i = 0; i < contacts.size(); ++i) {

@@ -20,7 +20,8 @@ TriangleMesh triangle_soup(int n, std::mt19937& rng) {
   m.F.resize(n, 3);
   for (int t = 0; t < n; ++t) {
     const Vec3 c(u(rng), u(rng), u(rng));
-    for (int k = 0; k < 3; ++k) m.V.row(3 * t + k) = (c + 0.15 * Vec3(u(rng), u(rng), u(rng))).transpose();
+    for (int k = 0; k < 3; ++k)
+      m.V.row(3 * t + k) = (c + 0.15 * Vec3(u(rng), u(rng), u(rng))).transpose();
     m.F.row(t) << 3 * t, 3 * t + 1, 3 * t + 2;
   }
   return m;
@@ -60,16 +61,16 @@ void compare_with_brute_force(const TriangleBvh& bvh, const MatX3& V, const MatX
     bvh.within(p, r, all);
     std::vector<int> expect;
     for (int t = 0; t < F.rows(); ++t) {
-      const ClosestPoint cp = closest_point_on_triangle(p, V.row(F(t, 0)).transpose(),
-                                                        V.row(F(t, 1)).transpose(),
-                                                        V.row(F(t, 2)).transpose());
+      const ClosestPoint cp = closest_point_on_triangle(
+          p, V.row(F(t, 0)).transpose(), V.row(F(t, 1)).transpose(), V.row(F(t, 2)).transpose());
       if (cp.squared_distance <= r * r) expect.push_back(t);
     }
     std::vector<int> got;
     for (const TriangleHit& h : all) got.push_back(h.triangle);
-    EXPECT_TRUE(std::is_sorted(all.begin(), all.end(), [](const TriangleHit& x, const TriangleHit& y) {
-      return x.squared_distance < y.squared_distance;
-    }));
+    EXPECT_TRUE(
+        std::is_sorted(all.begin(), all.end(), [](const TriangleHit& x, const TriangleHit& y) {
+          return x.squared_distance < y.squared_distance;
+        }));
     std::sort(got.begin(), got.end());
     EXPECT_EQ(got, expect);
     if (fa && !all.empty() && r >= max_distance) {

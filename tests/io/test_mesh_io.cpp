@@ -45,7 +45,9 @@ std::string error_of(const fs::path& p, const MeshReadOptions& o = {}) {
   return "";
 }
 
-void write_text(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+void write_text(const fs::path& p, const std::string& s) {
+  std::ofstream(p) << s;
+}
 
 }  // namespace
 
@@ -202,8 +204,7 @@ TEST(MeshIo, ErrorsNameTheFile) {
   EXPECT_NE(e.find("nan.obj"), std::string::npos) << e;
 
   // one good face, two degenerate ones (repeated vertex, collinear)
-  write_text(d / "degen.obj",
-             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 2\nf 1 2 4\n");
+  write_text(d / "degen.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 2\nf 1 2 4\n");
   e = error_of(d / "degen.obj");
   EXPECT_NE(e.find("degen.obj"), std::string::npos) << e;
   EXPECT_NE(e.find("got 2 of 3 faces"), std::string::npos) << e;

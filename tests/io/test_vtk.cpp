@@ -140,8 +140,7 @@ TEST(Vtk, VtpPointsLinesTriangles) {
   EXPECT_EQ(data_array(xml.substr(lines), "offsets"), std::vector<double>({3, 5}));
   const size_t polys = xml.find("<Polys>");
   ASSERT_NE(polys, std::string::npos);
-  EXPECT_EQ(data_array(xml.substr(polys), "connectivity"),
-            std::vector<double>({0, 1, 2, 0, 2, 3}));
+  EXPECT_EQ(data_array(xml.substr(polys), "connectivity"), std::vector<double>({0, 1, 2, 0, 2, 3}));
 
   // a triangle mesh convenience overload
   TriangleMesh m{g.points, g.triangles};

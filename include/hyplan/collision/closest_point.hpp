@@ -9,7 +9,15 @@
 namespace hyplan {
 
 /// Which Voronoi region of the triangle (a, b, c) the query point projects into.
-enum class TriangleRegion : std::uint8_t { kFace, kEdgeAB, kEdgeBC, kEdgeCA, kVertexA, kVertexB, kVertexC };
+enum class TriangleRegion : std::uint8_t {
+  kFace,
+  kEdgeAB,
+  kEdgeBC,
+  kEdgeCA,
+  kVertexA,
+  kVertexB,
+  kVertexC
+};
 
 struct ClosestPoint {
   Vec3 point = Vec3::Zero();  ///< closest point on the triangle [m]

@@ -34,12 +34,12 @@ struct ContactOptions {
 };
 
 struct Contact {
-  int sample = -1;            ///< probe sample index (row of the sample points)
-  int triangle = -1;          ///< wall triangle index (row of the wall faces)
-  Vec3 bary = Vec3::Zero();   ///< barycentric coordinates of x_wall on that triangle
-  Vec3 p_wall = Vec3::Zero();  ///< x_wall [m]
+  int sample = -1;              ///< probe sample index (row of the sample points)
+  int triangle = -1;            ///< wall triangle index (row of the wall faces)
+  Vec3 bary = Vec3::Zero();     ///< barycentric coordinates of x_wall on that triangle
+  Vec3 p_wall = Vec3::Zero();   ///< x_wall [m]
   Vec3 normal = Vec3::UnitZ();  ///< unit n, wall → lumen
-  double gap = 0.0;           ///< δ = n·(x_i − x_wall) − r [m]
+  double gap = 0.0;             ///< δ = n·(x_i − x_wall) − r [m]
 };
 
 /// Capsule sample centres: n ≥ 2 points evenly spaced on the segment from p0 to p1 (both ends

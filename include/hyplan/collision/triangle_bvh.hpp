@@ -49,7 +49,8 @@ class TriangleBvh {
   /// cleared first (its capacity is reused).
   void within(const Vec3& p, double max_distance, std::vector<TriangleHit>& out) const;
 
-  /// Unit face normal (V_j − V_i) × (V_k − V_i) / ‖·‖ at the current positions (zero if degenerate).
+  /// Unit face normal (V_j − V_i) × (V_k − V_i) / ‖·‖ at the current positions (zero if
+  /// degenerate).
   Vec3 face_normal(int triangle) const;
 
   int num_faces() const { return static_cast<int>(F_.rows()); }
@@ -61,7 +62,7 @@ class TriangleBvh {
  private:
   struct Node {
     Vec3 lo, hi;
-    int first = 0, count = 0;  // faces order_[first, first + count) under this node
+    int first = 0, count = 0;   // faces order_[first, first + count) under this node
     int left = -1, right = -1;  // children (both -1 for a leaf); always > this node's index
   };
   int build_node(int first, int count, const MatX3& centroids, int leaf_size);

@@ -7,8 +7,8 @@
 /// A closed mesh whose faces all point outward encloses a positive signed volume.
 ///
 /// Precision: assimp stores coordinates as 32-bit floats, so a write/read round trip keeps about
-/// 7 significant digits (binary STL is float32 by definition). Vertices are welded on read only when
-/// their float coordinates are bit-identical.
+/// 7 significant digits (binary STL is float32 by definition). Vertices are welded on read only
+/// when their float coordinates are bit-identical.
 
 #include <filesystem>
 #include <string>
@@ -41,7 +41,8 @@ struct MeshReadOptions {
 /// points ignored; vertices with identical positions are welded, unreferenced ones removed.
 /// @throws InputError naming the file: missing, unreadable/unsupported (assimp's message), no
 ///         triangles, NaN/Inf coordinates, degenerate faces (count) unless dropped.
-TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshReadOptions& opts = {});
+TriangleMesh read_triangle_mesh(const std::filesystem::path& path,
+                                const MeshReadOptions& opts = {});
 
 /// Writes a triangle mesh; the format comes from the extension: .stl (binary), .obj, .ply (ascii),
 /// .glb, .gltf. Use write_triangle_mesh_ascii_stl for an ASCII STL.

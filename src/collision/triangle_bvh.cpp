@@ -4,6 +4,7 @@
 #include <array>
 #include <limits>
 #include <numeric>
+#include <utility>
 
 #include "hyplan/core/check.hpp"
 
@@ -118,14 +119,16 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
   double best_d2 = max_distance * max_distance;
   int best_t = -1;
   ClosestPoint best_cp;
-  std::array<int, kStackSize> stack;
+  // (node, its box distance computed when pushed)
+  std::array<std::pair<int, double>, kStackSize> stack;
   int top = 0;
-  stack[size_t(top++)] = 0;
+  stack[size_t(top++)] = {0, point_box_squared_distance(p, nodes_[0].lo, nodes_[0].hi)};
   while (top > 0) {
-    const Node& n = nodes_[size_t(stack[size_t(--top)])];
-    if (stats) ++stats->nodes_visited;
+    const auto [id, box_d2] = stack[size_t(--top)];
     // strict test keeps boxes that may hold an equally near triangle of smaller index
-    if (point_box_squared_distance(p, n.lo, n.hi) > best_d2) continue;
+    if (box_d2 > best_d2) continue;
+    const Node& n = nodes_[size_t(id)];
+    if (stats) ++stats->nodes_visited;
     if (n.left < 0) {
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
@@ -146,11 +149,11 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
     const double dr = point_box_squared_distance(p, r.lo, r.hi);
     HYPLAN_DEMAND(top + 2 <= kStackSize);
     if (dl <= dr) {
-      stack[size_t(top++)] = n.right;
-      stack[size_t(top++)] = n.left;
+      stack[size_t(top++)] = {n.right, dr};
+      stack[size_t(top++)] = {n.left, dl};
     } else {
-      stack[size_t(top++)] = n.left;
-      stack[size_t(top++)] = n.right;
+      stack[size_t(top++)] = {n.left, dl};
+      stack[size_t(top++)] = {n.right, dr};
     }
   }
   if (best_t < 0) return false;

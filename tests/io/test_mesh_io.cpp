@@ -219,3 +219,28 @@ TEST(MeshIo, ErrorsNameTheFile) {
   EXPECT_THROW(write_triangle_mesh(d / "bad.stl", bad), InputError);
   EXPECT_THROW(write_triangle_mesh(d / "bad.vrml", test::icosphere(1, 0)), InputError);
 }
+
+TEST(MeshIo, ReadsBinaryPly) {
+  // little-endian binary PLY, float vertices, uchar/int face lists (a tetrahedron)
+  const fs::path p = tmp_dir() / "tet.ply";
+  const float v[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  const int f[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+  {
+    std::ofstream os(p, std::ios::binary);
+    os << "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n"
+          "property float y\nproperty float z\nelement face 4\n"
+          "property list uchar int vertex_indices\nend_header\n";
+    os.write(reinterpret_cast<const char*>(v), sizeof v);
+    for (const auto& t : f) {
+      const unsigned char n = 3;
+      os.write(reinterpret_cast<const char*>(&n), 1);
+      os.write(reinterpret_cast<const char*>(t), sizeof t);
+    }
+  }
+  const TriangleMesh m = read_triangle_mesh(p);
+  EXPECT_EQ(m.V.rows(), 4);
+  EXPECT_EQ(m.F.rows(), 4);
+  const MeshCheckReport r = mesh_check(m);
+  EXPECT_TRUE(r.closed_manifold()) << r.summary();
+  EXPECT_NEAR(r.signed_volume, 1.0 / 6.0, 1e-15);
+}

@@ -161,6 +161,7 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
   hit.squared_distance = best_d2;
   hit.point = best_cp.point;
   hit.bary = best_cp.bary;
+  hit.region = best_cp.region;
   return true;
 }
 
@@ -178,7 +179,8 @@ void TriangleBvh::within(const Vec3& p, double max_distance, std::vector<Triangl
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
         const ClosestPoint cp = triangle_query(V_, F_, t, p);
-        if (cp.squared_distance <= r2) out.push_back({t, cp.squared_distance, cp.point, cp.bary});
+        if (cp.squared_distance <= r2)
+          out.push_back({t, cp.squared_distance, cp.point, cp.bary, cp.region});
       }
       continue;
     }
@@ -211,7 +213,7 @@ bool closest_triangle_brute_force(ConstRef<MatX3> V, const MatX3i& F, const Vec3
     }
   }
   if (best_t < 0) return false;
-  hit = {best_t, best_d2, best_cp.point, best_cp.bary};
+  hit = {best_t, best_d2, best_cp.point, best_cp.bary, best_cp.region};
   return true;
 }
 

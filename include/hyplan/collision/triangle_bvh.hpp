@@ -17,6 +17,7 @@ struct TriangleHit {
   double squared_distance = 0.0;  ///< [m²]
   Vec3 point = Vec3::Zero();      ///< closest point on the triangle [m]
   Vec3 bary = Vec3::Zero();       ///< its barycentric coordinates on (F(t,0), F(t,1), F(t,2))
+  TriangleRegion region = TriangleRegion::kFace;  ///< where on the triangle the point lies
 };
 
 /// Work done by queries (accumulated, for profiling).

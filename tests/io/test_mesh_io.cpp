@@ -117,7 +117,7 @@ TEST(MeshIo, RoundTripsStlObjPly) {
   const fs::path d = tmp_dir();
   for (const TriangleMesh& m : {test::icosphere(0.04, 2), test::torus(0.1, 0.02, 20, 10)}) {
     const TriangleMesh ref = as_float(m);
-    for (const char* ext : {".stl", ".obj", ".ply", ".glb"}) {
+    for (const char* ext : {".stl", ".obj", ".ply", ".glb", ".gltf"}) {
       const fs::path p = d / (std::string("rt") + ext);
       write_triangle_mesh(p, m);
       const TriangleMesh back = read_triangle_mesh(p);

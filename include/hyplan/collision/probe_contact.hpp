@@ -38,7 +38,7 @@ struct Contact {
   int triangle = -1;            ///< wall triangle index (row of the wall faces)
   Vec3 bary = Vec3::Zero();     ///< barycentric coordinates of x_wall on that triangle
   Vec3 p_wall = Vec3::Zero();   ///< x_wall [m]
-  Vec3 normal = Vec3::UnitZ();  ///< unit n, wall → lumen
+  Vec3 normal = Vec3::UnitZ();  ///< unit n, wall → lumen (zero if the triangle has collapsed)
   double gap = 0.0;             ///< δ = n·(x_i − x_wall) − r [m]
 };
 

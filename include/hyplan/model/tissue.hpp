@@ -1,0 +1,111 @@
+#pragma once
+/// @file tissue.hpp
+/// The patient model of the paper's §III-A: a coarse cuboid co-rotational hexahedral grid whose
+/// node positions p are the tissue coordinates; organ volumes (prostate, bones) are hexahedral
+/// FEM bodies embedded in the grid with a constant barycentric map x = B p, so their mass,
+/// damping and stiffness are projected as Bᵀ(M − hD − h²K)B (eq. 10); organ surfaces (rectum wall,
+/// bladder, ...) and targets are mapped points. Grid nodes on chosen faces are held by stiff
+/// springs to their rest positions. Gravity is not applied (the imaged rest shape is already in
+/// equilibrium, DESIGN.md §2c).
+///
+/// Backward Euler with one linearization per frame, K⁺ = −∂f/∂p:
+///   A_p = (1 + hα) M_p + (hβ + h²) K_p,   b_p = h f(p) − hα M_p v − (hβ + h²) K_p v,
+/// with f the grid and organ elastic forces plus the spring forces. Everything is in the world
+/// frame W: the patient frame P is shifted by the bed height along z before building.
+
+#include <string>
+#include <vector>
+
+#include "hyplan/core/status.hpp"
+#include "hyplan/core/types.hpp"
+#include "hyplan/fem/assembler.hpp"
+#include "hyplan/fem/fem_model.hpp"
+#include "hyplan/linalg/cholmod_solver.hpp"
+#include "hyplan/mapping/barycentric_mapping.hpp"
+
+namespace hyplan {
+
+/// A volumetric organ embedded in the grid (the prostate at 1 kPa, bones at 1 GPa).
+struct EmbeddedVolume {
+  std::string name;
+  HexMesh mesh;       ///< in the patient frame P [m]
+  Material material;  ///< added to the grid's stiffness through the mapping
+};
+
+struct TissueParams {
+  mapping::RegularGrid grid;  ///< in P (origin, spacing, node counts; default 7×7×4 from the scene)
+  Material material{5e3, 0.0, 1000.0};
+  FemOptions fem;             ///< rotation, lumping, Rayleigh damping
+  std::vector<std::string> fixed_faces{"y_min", "y_max", "z_min", "z_max"};
+  double spring_stiffness = 1e5;  ///< [N/m] per held node
+  std::vector<EmbeddedVolume> volumes;
+  double bed_height = 0.0;        ///< z offset of P in W [m]
+};
+
+struct TissueState {
+  VecX p;  ///< 3G grid node positions in W [m]
+  VecX v;  ///< 3G velocities [m/s]
+};
+
+struct TissueWorkspace {
+  FemForces grid_forces;
+  std::vector<FemForces> volume_forces;
+  std::vector<MatX3> volume_x;  ///< embedded volume node positions (x = B p)
+  SpMat K_grid;                 ///< grid-node-space K⁺ of the grid elements
+  std::vector<SpMat> K_vol;     ///< per volume, its node-space K⁺
+  SpMat K_p;                    ///< total projected stiffness incl. springs
+  SpMat A;
+  VecX f;                       ///< total internal force (3G)
+  VecX b;
+  CholmodSolver chol;
+  double h = 0;
+};
+
+class Tissue {
+ public:
+  explicit Tissue(TissueParams params);
+
+  const TissueParams& params() const { return params_; }
+  /// The grid in W (origin shifted by the bed height).
+  const mapping::RegularGrid& grid_W() const { return grid_W_; }
+  const FemModel& grid_fem() const { return grid_fem_; }
+  int num_nodes() const { return grid_W_.num_nodes(); }
+  int num_dofs() const { return 3 * num_nodes(); }
+  const std::vector<int>& held_nodes() const { return held_; }
+
+  TissueState rest_state() const;
+  TissueWorkspace make_workspace() const;
+
+  /// Embeds points given in P (#P×3) in the grid: throws InputError naming `what` and the point
+  /// for points outside it.
+  mapping::BarycentricMapping embed(ConstRef<MatX3> points_P, const std::string& what) const;
+  /// Rest positions in W of points given in P (shifted by the bed height).
+  MatX3 to_world(ConstRef<MatX3> points_P) const;
+
+  /// Internal forces f(p) (3G) and the projected stiffness K_p (grid + volumes + springs).
+  void compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const;
+  /// A_p, b_p for time step h and the numeric factorization.
+  StatusReport assemble(const TissueState& s, double h, TissueWorkspace& ws) const;
+  /// Static equilibrium under external grid-node forces f_ext (3G), Newton with K_p.
+  StatusReport solve_static(TissueState& s, const VecX& f_ext, TissueWorkspace& ws,
+                            int max_iterations = 50, double tol = 1e-10) const;
+  /// Elastic energy of the grid and the embedded volumes plus the springs [J].
+  double elastic_energy(const TissueState& s) const;
+
+  const SpMat& mass() const { return M_p_; }
+
+ private:
+  TissueParams params_;
+  mapping::RegularGrid grid_W_;
+  FemModel grid_fem_;
+  HexAssembler grid_assembler_;
+  std::vector<FemModel> vol_fem_;
+  std::vector<mapping::BarycentricMapping> vol_map_;
+  std::vector<HexAssembler> vol_assembler_;
+  std::vector<int> held_;
+  VecX p_rest_;
+  SpMat M_p_;          ///< projected mass (constant)
+  SpMat K_springs_;    ///< diagonal spring stiffness (constant)
+};
+
+}  // namespace hyplan

@@ -18,5 +18,10 @@ enum ExitCode : int {
 /// Set by the subcommand callbacks; returned by main.
 extern int exit_code;
 
+/// `hyplan verify qp CASE.json` (apps/hyplan/cmd_verify_qp.cpp).
+void add_verify_qp(CLI::App& verify);
+/// `hyplan verify lcp CASE.json` (apps/hyplan/cmd_verify_lcp.cpp).
+void add_verify_lcp(CLI::App& verify);
+
 
 }  // namespace hyplan::cli

@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   CLI::App* verify = app.add_subcommand(
       "verify", "Check hyplan's numerics against other tools' inputs/outputs (prints JSON)");
   verify->require_subcommand(1);
+  add_verify_qp(*verify);
+  add_verify_lcp(*verify);
 
   try {
     app.parse(argc, argv);

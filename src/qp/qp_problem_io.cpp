@@ -1,0 +1,178 @@
+#include "hyplan/qp/qp_problem_io.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "hyplan/core/check.hpp"
+
+namespace hyplan::qp {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+using nlohmann::json;
+
+const json& field(const json& j, const char* key, const std::string& file) {
+  HYPLAN_THROW_UNLESS(j.is_object() && j.contains(key),
+                      file << ": field \"" << key << "\": missing");
+  return j.at(key);
+}
+
+double number(const json& j, const std::string& file, const std::string& what) {
+  HYPLAN_THROW_UNLESS(j.is_number(), file << ": field \"" << what << "\": expected a number, got "
+                                          << j.type_name());
+  const double v = j.get<double>();
+  HYPLAN_THROW_UNLESS(std::isfinite(v), file << ": field \"" << what << "\": not finite");
+  return v;
+}
+
+// a list of numbers; null means `null_value` (±inf) when allowed
+VecX vector_field(const json& j, const char* key, const std::string& file, Eigen::Index size,
+                  double null_value, bool allow_null) {
+  const json& a = field(j, key, file);
+  HYPLAN_THROW_UNLESS(a.is_array(), file << ": field \"" << key << "\": expected a list");
+  HYPLAN_THROW_UNLESS(static_cast<Eigen::Index>(a.size()) == size,
+                      file << ": field \"" << key << "\": expected " << size << " entries, got "
+                           << a.size());
+  VecX v(size);
+  for (Eigen::Index i = 0; i < size; ++i) {
+    const json& e = a[i];
+    const std::string what = std::string(key) + "[" + std::to_string(i) + "]";
+    if (e.is_null()) {
+      HYPLAN_THROW_UNLESS(allow_null, file << ": field \"" << what << "\": null not allowed");
+      v(i) = null_value;
+    } else {
+      v(i) = number(e, file, what);
+    }
+  }
+  return v;
+}
+
+SpMat triplets(const json& j, const char* key, const std::string& file, int rows, int cols) {
+  const json& t = field(j, key, file);
+  const std::string k(key);
+  const int r = field(t, "rows", file).get<int>();
+  const int c = field(t, "cols", file).get<int>();
+  HYPLAN_THROW_UNLESS(r == rows && c == cols, file << ": field \"" << k << "\": expected " << rows
+                                                   << "x" << cols << ", got " << r << "x" << c);
+  const json &I = field(t, "i", file), &Jc = field(t, "j", file), &V = field(t, "v", file);
+  HYPLAN_THROW_UNLESS(I.is_array() && Jc.is_array() && V.is_array() && I.size() == Jc.size() &&
+                          I.size() == V.size(),
+                      file << ": field \"" << k << "\": i, j, v expected lists of equal length");
+  std::vector<Triplet> tr;
+  tr.reserve(I.size());
+  for (size_t e = 0; e < I.size(); ++e) {
+    const int ii = I[e].get<int>(), jj = Jc[e].get<int>();
+    HYPLAN_THROW_UNLESS(ii >= 0 && ii < rows && jj >= 0 && jj < cols,
+                        file << ": field \"" << k << "\": entry " << e << " index (" << ii << ", "
+                             << jj << ") out of range");
+    tr.emplace_back(ii, jj, number(V[e], file, k + ".v[" + std::to_string(e) + "]"));
+  }
+  SpMat M(rows, cols);
+  M.setFromTriplets(tr.begin(), tr.end());
+  return M;
+}
+
+}  // namespace
+
+QpCase read_qp_case(const std::string& path) {
+  std::ifstream in(path);
+  HYPLAN_THROW_UNLESS(in.good(), path << ": cannot open file");
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const json::exception& e) {
+    HYPLAN_THROW_UNLESS(false, path << ": not valid JSON: " << e.what());
+  }
+  QpCase c;
+  try {
+    c.name = j.value("name", std::string());
+    const int n = field(j, "n", path).get<int>();
+    const int m = field(j, "m", path).get<int>();
+    HYPLAN_THROW_UNLESS(n > 0 && m >= 0, path << ": fields \"n\"/\"m\": expected n > 0, m >= 0");
+    const SpMat P = triplets(j, "P", path, n, n);
+    c.A_file = triplets(j, "A", path, m, n);
+    const VecX q = vector_field(j, "q", path, n, 0, false);
+    c.l_file = vector_field(j, "l", path, m, -kInf, true);
+    c.u_file = vector_field(j, "u", path, m, kInf, true);
+    c.r = number(field(j, "r", path), path, "r");
+    for (int i = 0; i < m; ++i)
+      HYPLAN_THROW_UNLESS(c.l_file(i) <= c.u_file(i), path << ": fields \"l\"/\"u\" [" << i
+                                                           << "]: l = " << c.l_file(i)
+                                                           << " > u = " << c.u_file(i));
+    if (j.contains("f_opt") && j["f_opt"].is_number()) c.f_opt = j["f_opt"].get<double>();
+    if (j.contains("P_positive_definite") && j["P_positive_definite"].is_boolean())
+      c.positive_definite = j["P_positive_definite"].get<bool>();
+    if (j.contains("cvxopt") && j["cvxopt"].is_object() && j["cvxopt"].contains("x") &&
+        j["cvxopt"]["x"].is_array())
+      c.x_ref = vector_field(j["cvxopt"], "x", path + " (cvxopt)", n, 0, false);
+
+    // split rows: single-variable rows → bounds, the rest general
+    QpProblem& p = c.problem;
+    p.H = MatX(P);
+    p.g = q;
+    p.lb = VecX::Constant(n, -kInf);
+    p.ub = VecX::Constant(n, kInf);
+    const Eigen::SparseMatrix<double, Eigen::RowMajor, int> Ar(c.A_file);
+    std::vector<int> general;
+    for (int i = 0; i < m; ++i) {
+      const int nnz = Ar.outerIndexPtr()[i + 1] - Ar.outerIndexPtr()[i];
+      if (nnz == 1) {
+        Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Ar, i);
+        const double a = it.value();
+        const int col = it.col();
+        if (a == 0.0) {
+          general.push_back(i);
+          continue;
+        }
+        double lo = c.l_file(i) / a, hi = c.u_file(i) / a;
+        if (a < 0) std::swap(lo, hi);
+        p.lb(col) = std::max(p.lb(col), lo);
+        p.ub(col) = std::min(p.ub(col), hi);
+      } else if (nnz == 0 && c.l_file(i) <= 0.0 && c.u_file(i) >= 0.0) {
+        continue;  // 0 within its bounds: no constraint
+      } else {
+        general.push_back(i);
+      }
+    }
+    const int mg = static_cast<int>(general.size());
+    p.A = MatX::Zero(mg, n);
+    p.lbA.resize(mg);
+    p.ubA.resize(mg);
+    for (int k = 0; k < mg; ++k) {
+      const int i = general[k];
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Ar, i); it; ++it)
+        p.A(k, it.col()) = it.value();
+      p.lbA(k) = c.l_file(i);
+      p.ubA(k) = c.u_file(i);
+    }
+    // crossing single-variable bounds would be an infeasible problem, keep them as rows instead
+    for (int col = 0; col < n; ++col)
+      HYPLAN_THROW_UNLESS(p.lb(col) <= p.ub(col), path << ": fields \"l\"/\"u\": the bounds on x["
+                                                       << col << "] cross (" << p.lb(col) << " > "
+                                                       << p.ub(col) << ")");
+  } catch (const json::exception& e) {
+    HYPLAN_THROW_UNLESS(false, path << ": malformed field: " << e.what());
+  }
+  return c;
+}
+
+double constraint_violation(const QpCase& c, ConstRef<VecX> x, bool scaled) {
+  const VecX Ax = c.A_file * x;
+  double v = 0;
+  for (Eigen::Index i = 0; i < Ax.size(); ++i) {
+    if (std::isfinite(c.l_file(i))) {
+      const double e = c.l_file(i) - Ax(i);
+      v = std::max(v, scaled ? e / std::max(1.0, std::abs(c.l_file(i))) : e);
+    }
+    if (std::isfinite(c.u_file(i))) {
+      const double e = Ax(i) - c.u_file(i);
+      v = std::max(v, scaled ? e / std::max(1.0, std::abs(c.u_file(i))) : e);
+    }
+  }
+  return v;
+}
+
+}  // namespace hyplan::qp

@@ -1,0 +1,319 @@
+#include "hyplan/qp/qpcc.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <string>
+
+#include "hyplan/core/check.hpp"
+
+namespace hyplan::qp {
+
+const char* to_string(QpccStop s) {
+  switch (s) {
+    case QpccStop::converged: return "converged";
+    case QpccStop::cycle: return "cycle";
+    case QpccStop::pivot_limit: return "pivot_limit";
+    case QpccStop::infeasible: return "infeasible";
+    case QpccStop::no_feasible_pivot: return "no_feasible_pivot";
+    case QpccStop::qp_failure: return "qp_failure";
+  }
+  return "unknown";
+}
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+double inf_norm(const MatX& M) {
+  return M.size() ? M.cwiseAbs().rowwise().sum().maxCoeff() : 0.0;
+}
+
+void validate(const QpccProblem& p) {
+  const int k = p.k(), c = p.c(), nl = k + c;
+  const auto e = p.W_e.rows();
+  HYPLAN_THROW_UNLESS(p.W_e.cols() == nl && p.W_a.cols() == nl && p.W_c.cols() == nl,
+                      "QPCC: W_e, W_a, W_c expected " << nl << " columns (k + c), got "
+                                                      << p.W_e.cols() << ", " << p.W_a.cols()
+                                                      << ", " << p.W_c.cols());
+  HYPLAN_THROW_UNLESS(p.delta0_e.size() == e && p.delta0_a.size() == k && p.delta0_c.size() == c,
+                      "QPCC: delta0_e/a/c expected sizes " << e << "/" << k << "/" << c
+                                                           << ", got " << p.delta0_e.size() << "/"
+                                                           << p.delta0_a.size() << "/"
+                                                           << p.delta0_c.size());
+  HYPLAN_THROW_UNLESS(p.delta_a_lo.size() == k && p.delta_a_hi.size() == k,
+                      "QPCC: delta_a_lo/hi expected size " << k);
+  HYPLAN_THROW_UNLESS(p.W_e.allFinite() && p.W_a.allFinite() && p.W_c.allFinite(),
+                      "QPCC: W has a NaN or infinite entry");
+  HYPLAN_THROW_UNLESS(p.delta0_e.allFinite() && p.delta0_a.allFinite() && p.delta0_c.allFinite(),
+                      "QPCC: delta0 has a NaN or infinite entry");
+  for (int i = 0; i < k; ++i)
+    HYPLAN_THROW_UNLESS(!std::isnan(p.delta_a_lo(i)) && !std::isnan(p.delta_a_hi(i)) &&
+                            p.delta_a_lo(i) <= p.delta_a_hi(i),
+                        "QPCC: actuator " << i << " bounds expected lo <= hi, got "
+                                          << p.delta_a_lo(i) << " > " << p.delta_a_hi(i));
+  HYPLAN_THROW_UNLESS(!std::isnan(p.F_max) && p.F_max >= 0,
+                      "QPCC: F_max expected >= 0, got " << p.F_max);
+  HYPLAN_THROW_UNLESS(std::isfinite(p.F_min) && p.F_min >= 0 && p.F_min <= p.F_max,
+                      "QPCC: F_min expected in [0, F_max], got " << p.F_min);
+  HYPLAN_THROW_UNLESS(std::isfinite(p.epsilon) && p.epsilon >= 0,
+                      "QPCC: epsilon expected >= 0, got " << p.epsilon);
+}
+
+// The shared QP structure of every branch: rows [W_c; W_a; 1ᵀ on λ_c], variables λ.
+struct Structure {
+  QpProblem qp;
+  double constant = 0;  // ‖δ⁰_e‖²
+  VecX row_norm_c;
+};
+
+Structure build(const QpccProblem& p) {
+  const int k = p.k(), c = p.c(), nl = k + c;
+  Structure s;
+  MatX Q = p.W_e.transpose() * p.W_e;
+  if (k > 0 && p.epsilon > 0) {
+    const MatX Waa = p.W_a.leftCols(k);
+    const double na = inf_norm(Waa);
+    if (na > 0) {
+      // DESIGN §2b: ε (‖W_eᵀW_e‖∞ / ‖W_aa‖∞) W_aa in the λ_a block
+      const double ne = inf_norm(Q);
+      const double scale = p.epsilon * (ne > 0 ? ne / na : 1.0);
+      Q.topLeftCorner(k, k) += scale * 0.5 * (Waa + Waa.transpose());
+    }
+  }
+  s.qp.H = 2.0 * Q;
+  s.qp.g = 2.0 * p.W_e.transpose() * p.delta0_e;
+  s.constant = p.delta0_e.squaredNorm();
+  s.qp.A.setZero(c + k + 1, nl);
+  s.qp.A.topRows(c) = p.W_c;
+  s.qp.A.middleRows(c, k) = p.W_a;
+  s.qp.A.row(c + k).tail(c).setOnes();
+  s.qp.lbA.resize(c + k + 1);
+  s.qp.ubA.resize(c + k + 1);
+  s.qp.lb = VecX::Constant(nl, -kInf);
+  s.qp.ub = VecX::Constant(nl, kInf);
+  for (int i = 0; i < k; ++i) {
+    s.qp.lbA(c + i) = p.delta_a_lo(i) - p.delta0_a(i);
+    s.qp.ubA(c + i) = p.delta_a_hi(i) - p.delta0_a(i);
+  }
+  s.row_norm_c = c ? VecX(p.W_c.rowwise().norm()) : VecX();
+  return s;
+}
+
+// bounds of one branch
+void set_branch(const QpccProblem& p, const std::vector<char>& active, QpProblem& qp) {
+  const int k = p.k(), c = p.c();
+  bool any = false;
+  for (int j = 0; j < c; ++j) {
+    qp.lbA(j) = -p.delta0_c(j);
+    qp.ubA(j) = active[j] ? -p.delta0_c(j) : kInf;
+    qp.lb(k + j) = 0.0;
+    qp.ub(k + j) = active[j] ? kInf : 0.0;
+    any = any || active[j];
+  }
+  qp.lbA(c + k) = any && p.F_min > 0 ? p.F_min : -kInf;
+  qp.ubA(c + k) = p.F_max;
+}
+
+std::string key(const std::vector<char>& active) {
+  std::string s(active.size(), '0');
+  for (size_t j = 0; j < active.size(); ++j) s[j] = active[j] ? '1' : '0';
+  return s;
+}
+
+void fill(const QpccProblem& p, const Structure& st, const VecX& lambda, QpccResult& r) {
+  r.lambda = lambda;
+  r.delta_e = p.W_e * lambda + p.delta0_e;
+  r.delta_a = p.W_a * lambda + p.delta0_a;
+  r.delta_c = p.W_c * lambda + p.delta0_c;
+  r.objective = 0.5 * lambda.dot(st.qp.H * lambda) + st.qp.g.dot(lambda) + st.constant;
+  r.effector_error = r.delta_e.norm();
+  r.max_violation = qpcc_violation(p, lambda);
+}
+
+// Is the violation small enough to call λ feasible (scaled like the QP's feasibility test)?
+bool feasible_point(const QpccProblem& p, const VecX& lambda) {
+  const double scale = std::max({1.0, p.delta0_c.size() ? p.delta0_c.lpNorm<Eigen::Infinity>() : 0.0,
+                                 std::isfinite(p.F_max) ? p.F_max : 0.0,
+                                 lambda.size() ? lambda.lpNorm<Eigen::Infinity>() : 0.0});
+  return qpcc_violation(p, lambda) <= 1e-8 * scale;
+}
+
+}  // namespace
+
+double qpcc_violation(const QpccProblem& p, ConstRef<VecX> lambda) {
+  const int k = p.k(), c = p.c();
+  HYPLAN_THROW_UNLESS(lambda.size() == k + c, "QPCC: lambda expected size " << k + c);
+  const VecX dc = p.W_c * lambda + p.delta0_c;
+  const VecX da = p.W_a * lambda + p.delta0_a;
+  double v = 0;
+  double sum = 0;
+  for (int j = 0; j < c; ++j) {
+    const double l = lambda(k + j);
+    sum += l;
+    v = std::max({v, -l, -dc(j), std::min(std::abs(l), std::abs(dc(j)))});
+  }
+  for (int i = 0; i < k; ++i) v = std::max({v, p.delta_a_lo(i) - da(i), da(i) - p.delta_a_hi(i)});
+  if (std::isfinite(p.F_max)) v = std::max(v, sum - p.F_max);
+  bool any = false;
+  for (int j = 0; j < c; ++j) any = any || lambda(k + j) > 0;
+  if (any && p.F_min > 0) v = std::max(v, p.F_min - sum);
+  return std::max(v, 0.0);
+}
+
+QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>& active,
+                             const QpccSettings& settings) {
+  validate(problem);
+  HYPLAN_THROW_UNLESS(static_cast<int>(active.size()) == problem.c(),
+                      "QPCC: branch expected " << problem.c() << " entries, got "
+                                               << active.size());
+  Structure st = build(problem);
+  set_branch(problem, active, st.qp);
+  const QpResult qr = solve_qp(st.qp, settings.qp);
+  QpccResult r;
+  r.active = active;
+  r.branches_solved = 1;
+  r.qp_iterations = qr.iterations;
+  fill(problem, st, qr.x, r);
+  r.feasible = qr.status == QpStatus::optimal && feasible_point(problem, qr.x);
+  r.stop = qr.status == QpStatus::optimal     ? QpccStop::converged
+           : qr.status == QpStatus::infeasible ? QpccStop::infeasible
+                                               : QpccStop::qp_failure;
+  r.cause = qr.cause;
+  const double e0 = problem.delta0_e.norm();
+  r.goal_reached = r.feasible && r.effector_error <= settings.goal_rel_tol * e0 + settings.goal_abs_tol;
+  return r;
+}
+
+QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
+                      const QpccSettings& settings) {
+  validate(problem);
+  const int k = problem.k(), c = problem.c();
+  HYPLAN_THROW_UNLESS(lambda_c_guess.size() == c && lambda_c_guess.allFinite(),
+                      "QPCC: initial contact forces expected " << c << " finite entries, got "
+                                                               << lambda_c_guess.size());
+  Structure st = build(problem);
+  ActiveSetQp solver(settings.qp);
+  bool first = true;
+  std::set<std::string> visited;
+  QpccResult out;
+  bool have_best = false;
+  VecX best;
+  std::vector<char> best_active;
+  double best_obj = kInf;
+
+  // solve one branch; the solver keeps H, A and hot-starts from the previous branch
+  auto solve_branch = [&](const std::vector<char>& active) {
+    set_branch(problem, active, st.qp);
+    visited.insert(key(active));
+    ++out.branches_solved;
+    QpResult r = first ? solver.solve(st.qp)
+                       : solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
+    first = false;
+    out.qp_iterations += r.iterations;
+    if (r.status == QpStatus::optimal && feasible_point(problem, r.x)) {
+      const double obj = 0.5 * r.x.dot(st.qp.H * r.x) + st.qp.g.dot(r.x) + st.constant;
+      if (obj < best_obj) {
+        best_obj = obj;
+        best = r.x;
+        best_active = active;
+        have_best = true;
+      }
+    }
+    return r;
+  };
+
+  // starting branch from the guess; fallbacks all-active, all-inactive if it is infeasible
+  std::vector<char> active(c);
+  for (int j = 0; j < c; ++j) active[j] = lambda_c_guess(j) > 0 ? 1 : 0;
+  QpResult cur = solve_branch(active);
+  for (int fb = 0; fb < 2 && cur.status == QpStatus::infeasible; ++fb) {
+    std::vector<char> alt(c, fb == 0 ? 1 : 0);
+    if (visited.count(key(alt))) continue;
+    active = alt;
+    cur = solve_branch(active);
+  }
+  if (cur.status != QpStatus::optimal) {
+    out.stop = cur.status == QpStatus::infeasible ? QpccStop::infeasible : QpccStop::qp_failure;
+    out.cause = "starting branch: " + std::string(to_string(cur.status)) +
+                (cur.cause.empty() ? "" : " (" + cur.cause + ")");
+  } else {
+    for (;;) {
+      // contacts that want to change, by violation
+      const double gscale =
+          std::max({1e-300, st.qp.g.lpNorm<Eigen::Infinity>(),
+                    (st.qp.H * cur.x).lpNorm<Eigen::Infinity>()});
+      const double tol = settings.multiplier_tol * gscale;
+      const double lam_tol =
+          settings.contact_tol * std::max(1.0, cur.x.tail(c).lpNorm<Eigen::Infinity>());
+      const double gap_tol = settings.contact_tol *
+                                 std::max(1.0, problem.delta0_c.lpNorm<Eigen::Infinity>()) +
+                             10 * settings.qp.feasibility_tol;
+      std::vector<std::pair<double, int>> want;
+      for (int j = 0; j < c; ++j) {
+        if (active[j]) {
+          // active with λ_j ≈ 0: multiplier of δ_j = 0 at its upper side says "open"
+          if (cur.x(k + j) > lam_tol) continue;
+          const double v = -cur.y_A(j) * st.row_norm_c(j);
+          if (v > tol) want.emplace_back(v, j);
+        } else {
+          // inactive with δ_j ≈ 0: multiplier of λ_j = 0 at its upper side says "push"
+          const double dj = st.qp.A.row(j).dot(cur.x) + problem.delta0_c(j);
+          if (dj > gap_tol) continue;
+          const double v = -cur.y_x(k + j);
+          if (v > tol) want.emplace_back(v, j);
+        }
+      }
+      if (want.empty()) {
+        out.stop = QpccStop::converged;
+        break;
+      }
+      if (out.pivots >= settings.max_pivots) {
+        out.stop = QpccStop::pivot_limit;
+        break;
+      }
+      std::sort(want.begin(), want.end(), [](auto& a, auto& b) { return a.first > b.first; });
+      bool moved = false, any_new = false;
+      for (const auto& [v, j] : want) {
+        std::vector<char> next = active;
+        next[j] = !next[j];
+        if (visited.count(key(next))) continue;
+        any_new = true;
+        QpResult r = solve_branch(next);
+        if (r.status == QpStatus::optimal) {
+          active = next;
+          cur = std::move(r);
+          ++out.pivots;
+          moved = true;
+          break;
+        }
+        if (r.status != QpStatus::infeasible) {
+          out.cause = "branch QP: " + std::string(to_string(r.status)) + " " + r.cause;
+        }
+      }
+      if (!moved) {
+        out.stop = any_new ? QpccStop::no_feasible_pivot : QpccStop::cycle;
+        break;
+      }
+    }
+  }
+
+  if (have_best) {
+    fill(problem, st, best, out);
+    out.active = best_active;
+    out.feasible = true;
+  } else {
+    out.lambda = VecX::Zero(k + c);
+    out.active.assign(c, 0);
+    out.feasible = false;
+    fill(problem, st, out.lambda, out);
+    if (out.stop == QpccStop::converged) out.stop = QpccStop::infeasible;
+  }
+  const double e0 = problem.delta0_e.norm();
+  out.goal_reached =
+      out.feasible && out.effector_error <= settings.goal_rel_tol * e0 + settings.goal_abs_tol;
+  return out;
+}
+
+}  // namespace hyplan::qp

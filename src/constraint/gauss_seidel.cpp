@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 #include "hyplan/core/check.hpp"
 
@@ -20,6 +21,12 @@ const char* to_string(GsStatus s) {
 }
 
 namespace {
+
+std::string num(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
 
 void validate(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<RowType>& types) {
   const Eigen::Index n = delta0.size();
@@ -105,14 +112,14 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
     if (certificate) {
       res.cause = "row " + std::to_string(i) +
                   " cannot satisfy its constraint for any admissible lambda (delta0 = " +
-                  std::to_string(delta0(i)) + ")";
+                  num(delta0(i)) + ")";
       return done(GsStatus::infeasible);
     }
     VecX dummy;
     if (residual_of(W, delta0, types, res.lambda, dummy) <= settings.tolerance)
       return done(GsStatus::converged);  // the start point already solves it
     res.cause = "W(" + std::to_string(i) + "," + std::to_string(i) + ") = " +
-                std::to_string(W(i, i)) + " <= 0: Gauss-Seidel cannot update this row";
+                num(W(i, i)) + " <= 0: Gauss-Seidel cannot update this row";
     return done(GsStatus::zero_diagonal);
   }
 
@@ -130,7 +137,7 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
     }
     res.iterations = it + 1;
     if (!res.lambda.allFinite() || res.lambda.lpNorm<Eigen::Infinity>() > limit) {
-      res.cause = "lambda grew beyond " + std::to_string(limit);
+      res.cause = "lambda grew beyond " + num(limit);
       return done(GsStatus::diverged);
     }
     if (residual_of(W, delta0, types, res.lambda, delta) <= settings.tolerance)

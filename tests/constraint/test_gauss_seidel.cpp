@@ -1,0 +1,209 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "hyplan/constraint/gauss_seidel.hpp"
+#include "hyplan/core/check.hpp"
+
+using namespace hyplan;
+using namespace hyplan::constraint;
+
+namespace {
+
+const std::string kLcpDir = std::string(HYPLAN_TEST_DATA_DIR) + "/reference/lcp/";
+
+struct Lcp {
+  std::string name;
+  MatX M;
+  VecX q;
+  bool solvable = false, symmetric_psd = false, p_matrix = false;
+  VecX z;  // stored solution (empty if none)
+};
+
+Lcp load(const std::string& name) {
+  std::ifstream in(kLcpDir + name + ".json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  Lcp c;
+  c.name = name;
+  const int n = j["n"].get<int>();
+  c.M.resize(n, n);
+  c.q.resize(n);
+  for (int i = 0; i < n; ++i) {
+    c.q(i) = j["q"][i].get<double>();
+    for (int k = 0; k < n; ++k) c.M(i, k) = j["M"][i][k].get<double>();
+  }
+  c.solvable = j["solvable"].get<bool>();
+  c.symmetric_psd = j["symmetric_psd"].get<bool>();
+  c.p_matrix = j["P_matrix"].is_boolean() && j["P_matrix"].get<bool>();
+  if (j["z"].is_array()) {
+    c.z.resize(n);
+    for (int i = 0; i < n; ++i) c.z(i) = j["z"][i].get<double>();
+  }
+  return c;
+}
+
+std::vector<std::string> names() {
+  std::ifstream in(kLcpDir + "index.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  std::vector<std::string> out;
+  for (const auto& p : j["problems"]) out.push_back(p["name"].get<std::string>());
+  return out;
+}
+
+// The reference README's test, written out independently of mcp_residual.
+bool readme_check(const MatX& M, const VecX& q, const VecX& z) {
+  const VecX w = M * z + q;
+  const double s = std::max(1.0, q.lpNorm<Eigen::Infinity>());
+  const double zmax = std::max(1.0, z.maxCoeff());
+  for (Eigen::Index i = 0; i < z.size(); ++i) {
+    if (z(i) < -1e-9 * s || w(i) < -1e-9 * s) return false;
+    if (std::abs(z(i) * w(i)) > 1e-9 * s * zmax) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+class ReferenceLcp : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ReferenceLcp, ConvergesOrReportsHonestly) {
+  const Lcp c = load(GetParam());
+  const std::vector<RowType> types(c.q.size(), RowType::signorini);
+  const GsResult r = solve_gauss_seidel(c.M, c.q, types);
+  const bool ok = readme_check(c.M, c.q, r.lambda);
+  double zerr = std::nan("");
+  if (c.p_matrix && c.z.size()) zerr = (r.lambda - c.z).lpNorm<Eigen::Infinity>();
+  std::printf("[ LCP ] %-32s n=%2d psd=%d P=%d solvable=%d %-15s sweeps=%6d residual=%.1e "
+              "readme_check=%d |z-z_ref|=%.1e %s\n",
+              c.name.c_str(), static_cast<int>(c.q.size()), c.symmetric_psd, c.p_matrix,
+              c.solvable, to_string(r.status), r.iterations, r.residual, ok, zerr,
+              r.cause.c_str());
+  // never claim convergence for a point that fails the README test
+  if (r.status == GsStatus::converged) {
+    EXPECT_TRUE(ok);
+  }
+  if (c.symmetric_psd) {
+    EXPECT_EQ(r.status, GsStatus::converged) << r.cause;
+    EXPECT_TRUE(ok);
+  }
+  if (c.p_matrix && c.z.size() && r.status == GsStatus::converged) {
+    EXPECT_LE(zerr, 1e-7 * std::max(1.0, c.z.lpNorm<Eigen::Infinity>()));
+  }
+  if (!c.solvable) {
+    EXPECT_NE(r.status, GsStatus::converged);
+    EXPECT_EQ(r.status, GsStatus::infeasible) << r.cause;
+  }
+  if (r.status != GsStatus::converged) {
+    EXPECT_FALSE(r.cause.empty());
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Siconos, ReferenceLcp, ::testing::ValuesIn(names()),
+                         [](const auto& info) { return info.param; });
+
+TEST(GaussSeidel, MixedEqualityAndSignoriniRowsSolveTheMcp) {
+  // W = H A⁻¹ Hᵀ from random H and SPD A: 3 actuator (equality) rows, 8 contact rows
+  std::mt19937 gen(5);
+  std::normal_distribution<double> N(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int dofs = 30, ne = 3, nc = 8, n = ne + nc;
+    MatX B = MatX::NullaryExpr(dofs, dofs, [&] { return N(gen); });
+    const MatX A = B * B.transpose() + dofs * MatX::Identity(dofs, dofs);
+    const MatX H = MatX::NullaryExpr(n, dofs, [&] { return N(gen); });
+    const MatX W = H * A.llt().solve(H.transpose());
+    const VecX d0 = VecX::NullaryExpr(n, [&] { return N(gen); });
+    std::vector<RowType> types(n, RowType::signorini);
+    for (int i = 0; i < ne; ++i) types[i] = RowType::equality;
+    const GsResult r = solve_gauss_seidel(W, d0, types);
+    ASSERT_EQ(r.status, GsStatus::converged) << r.cause;
+    EXPECT_LE(r.residual, 1e-10);
+    EXPECT_LE(r.delta.head(ne).lpNorm<Eigen::Infinity>(), 1e-9);
+    EXPECT_GE(r.lambda.tail(nc).minCoeff(), 0.0);
+    EXPECT_GE(r.delta.tail(nc).minCoeff(), -1e-9);
+    // warm start from the solution: converges at once
+    const GsResult w = solve_gauss_seidel(W, d0, types, {}, r.lambda);
+    EXPECT_EQ(w.status, GsStatus::converged);
+    EXPECT_LE(w.iterations, 1);
+  }
+}
+
+TEST(GaussSeidel, SweepCapIsNotConvergence) {
+  const Lcp c = load("lcp_mmc");
+  const std::vector<RowType> types(c.q.size(), RowType::signorini);
+  GsSettings st;
+  st.max_iterations = 3;
+  const GsResult r = solve_gauss_seidel(c.M, c.q, types, st);
+  EXPECT_EQ(r.status, GsStatus::max_iterations);
+  EXPECT_GT(r.residual, st.tolerance);
+}
+
+TEST(GaussSeidel, ZeroDiagonalIsNotConverged) {
+  MatX W(2, 2);
+  W << 0, 1, 1, 1;
+  VecX d0(2);
+  d0 << -1, 1;
+  const std::vector<RowType> types(2, RowType::signorini);
+  const GsResult r = solve_gauss_seidel(W, d0, types);
+  EXPECT_EQ(r.status, GsStatus::zero_diagonal);
+  EXPECT_NE(r.cause.find("W(0,0)"), std::string::npos) << r.cause;
+}
+
+TEST(GaussSeidel, DivergenceReported) {
+  // indefinite symmetric equality system: Gauss-Seidel oscillates and grows
+  MatX W(2, 2);
+  W << 1, 3, 3, 1;
+  VecX d0(2);
+  d0 << 1, 1;
+  const std::vector<RowType> types(2, RowType::equality);
+  GsSettings st;
+  st.divergence_limit = 1e6;
+  const GsResult r = solve_gauss_seidel(W, d0, types, st);
+  EXPECT_EQ(r.status, GsStatus::diverged) << r.cause;
+}
+
+TEST(GaussSeidel, BadInputThrows) {
+  MatX W = MatX::Identity(2, 2);
+  VecX d0 = VecX::Zero(2);
+  EXPECT_THROW(solve_gauss_seidel(W, VecX::Zero(3), std::vector<RowType>(3)), InputError);
+  EXPECT_THROW(solve_gauss_seidel(W, d0, std::vector<RowType>(1)), InputError);
+  W(0, 1) = std::nan("");
+  EXPECT_THROW(solve_gauss_seidel(W, d0, std::vector<RowType>(2)), InputError);
+}
+
+namespace {
+int run(const std::string& cmd, std::string& out) {
+  out.clear();
+  FILE* f = popen(cmd.c_str(), "r");
+  if (!f) return -1;
+  char buf[4096];
+  size_t k;
+  while ((k = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, k);
+  const int st = pclose(f);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+}  // namespace
+
+TEST(VerifyLcpCli, PrintsJsonAndExitCodes) {
+  std::string out;
+  ASSERT_EQ(run(std::string(HYPLAN_CLI) + " verify lcp " + kLcpDir + "lcp_mmc.json", out), 0);
+  nlohmann::json j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["status"], "converged");
+  EXPECT_EQ(j["z"].size(), 26u);
+  EXPECT_EQ(j["w"].size(), 26u);
+  EXPECT_LE(j["residual"].get<double>(), 1e-10);
+  EXPECT_TRUE(j.contains("iterations"));
+  EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify lcp " + kLcpDir +
+                    "lcp_Pang_isolated_sol_perturbed.json",
+                out),
+            3);
+  j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["status"], "infeasible");
+  EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify lcp " + kLcpDir + "index.json 2>/dev/null",
+                out),
+            2);
+}

@@ -228,16 +228,46 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
   std::vector<char> active(c);
   for (int j = 0; j < c; ++j) active[j] = lambda_c_guess(j) > 0 ? 1 : 0;
   QpResult cur = solve_branch(active);
-  for (int fb = 0; fb < 2 && cur.status == QpStatus::infeasible; ++fb) {
-    std::vector<char> alt(c, fb == 0 ? 1 : 0);
-    if (visited.count(key(alt))) continue;
-    active = alt;
-    cur = solve_branch(active);
+  bool relaxation_infeasible = false;
+  if (cur.status == QpStatus::infeasible && c > 0) {
+    // fallbacks: (1) the penetrating contacts active; (2) from the convex relaxation (both
+    // λ_c ≥ 0 and δ_c ≥ 0, no complementarity; every branch lies inside it, so if it is
+    // infeasible so is the QPCC): active where the force does more than the gap;
+    // (3) all active, (4) all inactive
+    std::vector<std::vector<char>> alts;
+    std::vector<char> pen(c);
+    for (int j = 0; j < c; ++j) pen[j] = problem.delta0_c(j) < 0 ? 1 : 0;
+    alts.push_back(pen);
+    set_branch(problem, std::vector<char>(c, 1), st.qp);
+    for (int j = 0; j < c; ++j) st.qp.ubA(j) = kInf;  // δ_c ≥ 0 and λ_c ≥ 0
+    st.qp.lbA(c + k) = -kInf;  // the all-inactive branch has no F_min
+    const QpResult rel = solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
+    out.qp_iterations += rel.iterations;
+    if (rel.status == QpStatus::infeasible) {
+      relaxation_infeasible = true;
+    } else if (rel.status == QpStatus::optimal) {
+      std::vector<char> from_rel(c);
+      for (int j = 0; j < c; ++j) {
+        const double dj = st.qp.A.row(j).dot(rel.x) + problem.delta0_c(j);
+        from_rel[j] = rel.x(k + j) * problem.W_c(j, k + j) >= dj ? 1 : 0;
+      }
+      alts.push_back(from_rel);
+    }
+    alts.emplace_back(c, 1);
+    alts.emplace_back(c, 0);
+    for (const auto& alt : alts) {
+      if (relaxation_infeasible || cur.status != QpStatus::infeasible) break;
+      if (visited.count(key(alt))) continue;
+      active = alt;
+      cur = solve_branch(active);
+    }
   }
   if (cur.status != QpStatus::optimal) {
     out.stop = cur.status == QpStatus::infeasible ? QpccStop::infeasible : QpccStop::qp_failure;
-    out.cause = "starting branch: " + std::string(to_string(cur.status)) +
-                (cur.cause.empty() ? "" : " (" + cur.cause + ")");
+    out.cause = relaxation_infeasible
+                    ? "infeasible: even the relaxation without complementarity has no point"
+                    : "starting branch and fallbacks: " + std::string(to_string(cur.status)) +
+                          (cur.cause.empty() ? "" : " (" + cur.cause + ")");
   } else {
     for (;;) {
       // contacts that want to change, by violation

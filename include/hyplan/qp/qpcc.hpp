@@ -24,6 +24,12 @@
 /// lower the objective), for an inactive one the multiplier of λ_j = 0 says "push" (λ_j > 0 would).
 /// The contact with the largest such violation (normalized by ‖row‖) is pivoted; visited branches
 /// are remembered (cycle detection) and the number of pivots is capped.
+///
+/// Starting branch: λ_c,j > 0 in the caller's guess → active. If that branch is infeasible, the
+/// fallbacks are tried in order: the contacts with δ⁰_c < 0 active; the branch read off the convex
+/// relaxation (λ_c ≥ 0 and δ_c ≥ 0 without complementarity: it contains every branch, so when it is
+/// infeasible the QPCC is, and the solver stops with `infeasible`); all active; all inactive.
+/// The best feasible branch solution seen is returned (also when stopping on a cycle or the cap).
 
 #include <string>
 #include <vector>

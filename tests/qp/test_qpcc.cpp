@@ -1,0 +1,207 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <random>
+
+#include "hyplan/constraint/gauss_seidel.hpp"
+#include "hyplan/core/check.hpp"
+#include "hyplan/qp/qpcc.hpp"
+
+using namespace hyplan;
+using namespace hyplan::qp;
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// W = H A⁻¹ Hᵀ with a random sparse H (rows: contacts, actuators, effectors) and an SPD A, as
+// the compliance of DESIGN §2b; λ columns are the actuator and contact rows.
+QpccProblem random_qpcc(std::mt19937& gen, int k, int c, int e, double f_max, double f_min) {
+  std::normal_distribution<double> N(0.0, 1.0);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const int dofs = 3 * (k + c + e);
+  const int rows = c + k + e;
+  MatX H = MatX::Zero(rows, dofs);
+  for (int i = 0; i < rows; ++i)
+    for (int t = 0; t < 5; ++t) H(i, static_cast<int>(U(gen) * dofs) % dofs) += N(gen);
+  MatX B = MatX::Zero(dofs, dofs);
+  for (int i = 0; i < dofs; ++i) {
+    B(i, i) = 1.0 + U(gen);
+    if (i + 1 < dofs) B(i + 1, i) = 0.5 * N(gen);
+  }
+  const MatX A = B * B.transpose();
+  const MatX W = H * A.llt().solve(H.transpose());  // rows/cols: contacts, actuators, effectors
+  QpccProblem p;
+  // λ = [λ_a, λ_c]: columns c..c+k-1 then 0..c-1 of W
+  auto cols = [&](int r0, int nr) {
+    MatX out(nr, k + c);
+    out.leftCols(k) = W.block(r0, c, nr, k);
+    out.rightCols(c) = W.block(r0, 0, nr, c);
+    return out;
+  };
+  p.W_c = cols(0, c);
+  p.W_a = cols(c, k);
+  p.W_e = cols(c + k, e);
+  p.delta0_c = VecX::NullaryExpr(c, [&] { return -0.3 + U(gen); });  // some penetrate
+  p.delta0_a = VecX::Zero(k);
+  p.delta0_e = VecX::NullaryExpr(e, [&] { return N(gen); });
+  p.delta_a_lo = VecX::Constant(k, -0.5);
+  p.delta_a_hi = VecX::Constant(k, 0.5);
+  p.F_max = f_max;
+  p.F_min = f_min;
+  p.epsilon = 1e-3;
+  return p;
+}
+
+// the contact guess of DESIGN §2b: Gauss-Seidel on the contact rows with λ_a (= 0 here) held
+VecX gauss_seidel_guess(const QpccProblem& p) {
+  const int k = p.k(), c = p.c();
+  const MatX Wcc = p.W_c.rightCols(c);
+  const VecX d0 = p.delta0_c;  // + W_ca λ_a with λ_a = 0
+  const std::vector<constraint::RowType> types(c, constraint::RowType::signorini);
+  const constraint::GsResult r = constraint::solve_gauss_seidel(Wcc, d0, types);
+  EXPECT_EQ(r.status, constraint::GsStatus::converged) << r.cause;
+  (void)k;
+  return r.lambda;
+}
+
+struct Enumerated {
+  double best = kInf;
+  int feasible_branches = 0;
+};
+
+Enumerated enumerate(const QpccProblem& p) {
+  Enumerated out;
+  const int c = p.c();
+  std::vector<char> active(c);
+  for (long mask = 0; mask < (1L << c); ++mask) {
+    for (int j = 0; j < c; ++j) active[j] = (mask >> j) & 1;
+    const QpccResult r = solve_qpcc_branch(p, active);
+    if (!r.feasible) continue;
+    ++out.feasible_branches;
+    out.best = std::min(out.best, r.objective);
+  }
+  return out;
+}
+
+double scale_of(const QpccProblem& p, const VecX& lambda) {
+  return std::max({1.0, p.delta0_c.lpNorm<Eigen::Infinity>(),
+                   std::isfinite(p.F_max) ? p.F_max : 0.0, lambda.lpNorm<Eigen::Infinity>()});
+}
+
+}  // namespace
+
+TEST(Qpcc, PivotingVersusEnumerationOfEveryBranch) {
+  std::mt19937 gen(2024);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  int problems = 0, global = 0, feasible_found = 0, solvable = 0;
+  int pivots = 0, branches = 0, converged = 0;
+  // the same problems started from "no contact" (λ_c = 0), which makes the pivoting work more
+  int global_cold = 0, pivots_cold = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const int c = 1 + trial % 10, k = 2 + trial % 3;
+    const double f_max = trial % 4 == 0 ? kInf : 0.5 + 3.0 * U(gen);
+    const double f_min = trial % 7 == 3 ? 0.1 : 0.0;
+    const QpccProblem p = random_qpcc(gen, k, c, 3, f_max, f_min);
+    const Enumerated en = enumerate(p);
+    const QpccResult r = solve_qpcc(p, gauss_seidel_guess(p));
+    const QpccResult rc = solve_qpcc(p, VecX::Zero(c));
+    ++problems;
+    pivots_cold += rc.pivots;
+    if (rc.feasible) {
+      EXPECT_LE(rc.max_violation, 1e-8 * scale_of(p, rc.lambda)) << "trial " << trial;
+    }
+    pivots += r.pivots;
+    branches += r.branches_solved;
+    converged += r.stop == QpccStop::converged;
+    // never a point that violates complementarity, the force cap or the actuator bounds
+    if (r.feasible) {
+      ++feasible_found;
+      EXPECT_LE(r.max_violation, 1e-8 * scale_of(p, r.lambda)) << "trial " << trial;
+      EXPECT_LE(qpcc_violation(p, r.lambda), 1e-8 * scale_of(p, r.lambda));
+      double sum = r.lambda.tail(c).sum();
+      if (std::isfinite(p.F_max)) {
+        EXPECT_LE(sum, p.F_max * (1 + 1e-9) + 1e-12);
+      }
+      EXPECT_GE(r.objective, en.best - 1e-9 * std::max(1.0, std::abs(en.best)));
+    } else {
+      EXPECT_NE(r.stop, QpccStop::converged);
+    }
+    if (en.feasible_branches > 0) {
+      ++solvable;
+      const double tol = 1e-7 * p.delta0_e.squaredNorm() + 1e-6 * std::abs(en.best);
+      if (r.feasible && r.objective <= en.best + tol) ++global;
+      if (rc.feasible && rc.objective <= en.best + tol) ++global_cold;
+    } else {
+      EXPECT_FALSE(r.feasible) << "trial " << trial << ": enumeration found no feasible branch";
+    }
+  }
+  std::printf("[ QPCC ] %d random problems (1-10 contacts, 2-4 actuators, 3 effector rows): "
+              "%d have a feasible branch; pivoting returned a feasible point on %d, the global "
+              "optimum (enumeration of all 2^c branches) on %d; %d stopped converged; "
+              "mean %.1f pivots, %.1f branch QPs\n",
+              problems, solvable, feasible_found, global, converged,
+              static_cast<double>(pivots) / problems, static_cast<double>(branches) / problems);
+  std::printf("[ QPCC ] same problems from lambda_c = 0 (all inactive): global optimum on %d of "
+              "%d, mean %.1f pivots\n",
+              global_cold, solvable, static_cast<double>(pivots_cold) / problems);
+  EXPECT_GE(global, solvable * 7 / 10);
+}
+
+TEST(Qpcc, NoContactsReachableGoal) {
+  // two actuators driving two effector rows directly: goal reachable within the bounds
+  QpccProblem p;
+  p.W_e = MatX::Identity(2, 2);
+  p.W_a = 2.0 * MatX::Identity(2, 2);
+  p.W_c.resize(0, 2);
+  p.delta0_e = VecX(2);
+  p.delta0_e << 0.1, -0.2;
+  p.delta0_a = VecX::Zero(2);
+  p.delta0_c.resize(0);
+  p.delta_a_lo = VecX::Constant(2, -1.0);
+  p.delta_a_hi = VecX::Constant(2, 1.0);
+  p.epsilon = 0.0;
+  const QpccResult r = solve_qpcc(p, VecX());
+  ASSERT_TRUE(r.feasible);
+  EXPECT_EQ(r.stop, QpccStop::converged);
+  EXPECT_TRUE(r.goal_reached);
+  EXPECT_LE(r.effector_error, 1e-9);
+  // out of reach because of the actuator bound: best feasible point, goal not reached
+  p.delta_a_hi(0) = 0.1;
+  p.delta_a_lo(0) = -0.1;
+  const QpccResult out = solve_qpcc(p, VecX());
+  ASSERT_TRUE(out.feasible);
+  EXPECT_FALSE(out.goal_reached);
+  EXPECT_NEAR(out.delta_a(0), -0.1, 1e-9);
+  EXPECT_NEAR(out.effector_error, 0.05, 1e-9);
+}
+
+TEST(Qpcc, ForceCapHoldsAndPivotsOpenContacts) {
+  std::mt19937 gen(99);
+  for (int trial = 0; trial < 10; ++trial) {
+    QpccProblem p = random_qpcc(gen, 3, 6, 3, 0.2, 0.0);
+    // start with every contact active: the pivoting must open those that pull
+    const QpccResult r = solve_qpcc(p, VecX::Ones(6));
+    if (!r.feasible) continue;
+    EXPECT_LE(r.lambda.tail(6).sum(), 0.2 + 1e-9);
+    EXPECT_LE(r.max_violation, 1e-8 * scale_of(p, r.lambda));
+  }
+}
+
+TEST(Qpcc, BadInputThrows) {
+  std::mt19937 gen(1);
+  QpccProblem p = random_qpcc(gen, 2, 3, 3, 1.0, 0.0);
+  EXPECT_THROW(solve_qpcc(p, VecX::Zero(2)), InputError);
+  QpccProblem bad = p;
+  bad.delta0_e.resize(2);
+  EXPECT_THROW(solve_qpcc(bad, VecX::Zero(3)), InputError);
+  bad = p;
+  bad.F_min = 2.0;  // > F_max
+  EXPECT_THROW(solve_qpcc(bad, VecX::Zero(3)), InputError);
+  bad = p;
+  bad.W_c(0, 0) = std::nan("");
+  EXPECT_THROW(solve_qpcc(bad, VecX::Zero(3)), InputError);
+}

@@ -202,6 +202,22 @@ TEST(ActiveSetQp, RandomSemidefiniteSatisfiesKkt) {
   }
 }
 
+TEST(ActiveSetQp, LargerRandomProblem) {
+  // n = 200 variables, m = 2000 rows: the size the solver is meant for (a few hundred/thousand)
+  std::mt19937 gen(21);
+  for (int rank : {200, 120}) {
+    const QpProblem p = random_qp(gen, 200, 2000, rank, true);
+    const auto t0 = std::chrono::steady_clock::now();
+    const QpResult r = solve_qp(p);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("[ large ] n=200 m=2000 rank(H)=%d: %s, %d iterations, %d outer, %.1f ms\n", rank,
+                to_string(r.status), r.iterations, r.outer_iterations, ms);
+    ASSERT_EQ(r.status, QpStatus::optimal) << r.cause;
+    expect_kkt(p, r, 1e-8);
+  }
+}
+
 TEST(ActiveSetQp, DegenerateRedundantConstraints) {
   // duplicated and linearly dependent rows, all active at the optimum
   QpProblem p;
@@ -411,4 +427,21 @@ TEST(VerifyQpCli, PrintsJsonAndExitCodes) {
     EXPECT_TRUE(j["kkt"].contains(k)) << k;
   EXPECT_TRUE(j.contains("iterations"));
   EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify qp /nonexistent.json 2>/dev/null", out), 2);
+  // an infeasible case: JSON still printed, exit 3 (numerical failure)
+  const std::string path = std::string(::testing::TempDir()) + "/infeasible_qp.json";
+  {
+    std::ofstream f(path);
+    f << R"({"n": 2, "m": 3, "P": {"rows": 2, "cols": 2, "nnz": 2, "i": [0, 1], "j": [0, 1],
+      "v": [1.0, 1.0]}, "A": {"rows": 3, "cols": 2, "nnz": 4, "i": [0, 0, 1, 2], "j": [0, 1, 0, 1],
+      "v": [1.0, 1.0, 1.0, 1.0]}, "q": [0.0, 0.0], "l": [3.0, 0.0, 0.0], "u": [null, 1.0, 1.0],
+      "r": 0.0})";
+  }
+  ASSERT_EQ(run(std::string(HYPLAN_CLI) + " verify qp " + path, out), 3);
+  EXPECT_EQ(nlohmann::json::parse(out)["status"], "infeasible");
+  // a malformed case: exit 2
+  {
+    std::ofstream f(path);
+    f << R"({"n": 2})";
+  }
+  EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify qp " + path + " 2>/dev/null", out), 2);
 }

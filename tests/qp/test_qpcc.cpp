@@ -19,7 +19,8 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // W = H A⁻¹ Hᵀ with a random sparse H (rows: contacts, actuators, effectors) and an SPD A, as
 // the compliance of DESIGN §2b; λ columns are the actuator and contact rows.
-QpccProblem random_qpcc(std::mt19937& gen, int k, int c, int e, double f_max, double f_min) {
+QpccProblem random_qpcc(std::mt19937& gen, int k, int c, int e, double f_max, double f_min,
+                        double act_range = 0.5) {
   std::normal_distribution<double> N(0.0, 1.0);
   std::uniform_real_distribution<double> U(0.0, 1.0);
   const int dofs = 3 * (k + c + e);
@@ -48,8 +49,8 @@ QpccProblem random_qpcc(std::mt19937& gen, int k, int c, int e, double f_max, do
   p.delta0_c = VecX::NullaryExpr(c, [&] { return -0.3 + U(gen); });  // some penetrate
   p.delta0_a = VecX::Zero(k);
   p.delta0_e = VecX::NullaryExpr(e, [&] { return N(gen); });
-  p.delta_a_lo = VecX::Constant(k, -0.5);
-  p.delta_a_hi = VecX::Constant(k, 0.5);
+  p.delta_a_lo = VecX::Constant(k, -act_range);
+  p.delta_a_hi = VecX::Constant(k, act_range);
   p.F_max = f_max;
   p.F_min = f_min;
   p.epsilon = 1e-3;
@@ -94,7 +95,11 @@ double scale_of(const QpccProblem& p, const VecX& lambda) {
 
 }  // namespace
 
-TEST(Qpcc, PivotingVersusEnumerationOfEveryBranch) {
+class QpccEnumeration : public ::testing::TestWithParam<double> {};
+
+// actuator range ±0.5 (small steps, contact state changes little) and ±5 (large motions)
+TEST_P(QpccEnumeration, PivotingVersusEnumerationOfEveryBranch) {
+  const double act_range = GetParam();
   std::mt19937 gen(2024);
   std::uniform_real_distribution<double> U(0.0, 1.0);
   int problems = 0, global = 0, feasible_found = 0, solvable = 0;
@@ -105,7 +110,7 @@ TEST(Qpcc, PivotingVersusEnumerationOfEveryBranch) {
     const int c = 1 + trial % 10, k = 2 + trial % 3;
     const double f_max = trial % 4 == 0 ? kInf : 0.5 + 3.0 * U(gen);
     const double f_min = trial % 7 == 3 ? 0.1 : 0.0;
-    const QpccProblem p = random_qpcc(gen, k, c, 3, f_max, f_min);
+    const QpccProblem p = random_qpcc(gen, k, c, 3, f_max, f_min, act_range);
     const Enumerated en = enumerate(p);
     const QpccResult r = solve_qpcc(p, gauss_seidel_guess(p));
     const QpccResult rc = solve_qpcc(p, VecX::Zero(c));
@@ -139,17 +144,19 @@ TEST(Qpcc, PivotingVersusEnumerationOfEveryBranch) {
       EXPECT_FALSE(r.feasible) << "trial " << trial << ": enumeration found no feasible branch";
     }
   }
-  std::printf("[ QPCC ] %d random problems (1-10 contacts, 2-4 actuators, 3 effector rows): "
-              "%d have a feasible branch; pivoting returned a feasible point on %d, the global "
+  std::printf("[ QPCC ] actuator range +-%g: %d random problems (1-10 contacts, 2-4 actuators, "
+              "3 effector rows): %d have a feasible branch; pivoting returned a feasible point on %d, the global "
               "optimum (enumeration of all 2^c branches) on %d; %d stopped converged; "
               "mean %.1f pivots, %.1f branch QPs\n",
-              problems, solvable, feasible_found, global, converged,
+              act_range, problems, solvable, feasible_found, global, converged,
               static_cast<double>(pivots) / problems, static_cast<double>(branches) / problems);
   std::printf("[ QPCC ] same problems from lambda_c = 0 (all inactive): global optimum on %d of "
               "%d, mean %.1f pivots\n",
               global_cold, solvable, static_cast<double>(pivots_cold) / problems);
   EXPECT_GE(global, solvable * 7 / 10);
 }
+
+INSTANTIATE_TEST_SUITE_P(Random, QpccEnumeration, ::testing::Values(0.5, 5.0));
 
 TEST(Qpcc, NoContactsReachableGoal) {
   // two actuators driving two effector rows directly: goal reachable within the bounds
@@ -181,14 +188,27 @@ TEST(Qpcc, NoContactsReachableGoal) {
 
 TEST(Qpcc, ForceCapHoldsAndPivotsOpenContacts) {
   std::mt19937 gen(99);
-  for (int trial = 0; trial < 10; ++trial) {
-    QpccProblem p = random_qpcc(gen, 3, 6, 3, 0.2, 0.0);
+  int feasible = 0, capped = 0, pivots = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    const double f_max = 0.3 + 0.1 * (trial % 5);
+    QpccProblem p = random_qpcc(gen, 3, 6, 3, f_max, 0.0, 5.0);
     // start with every contact active: the pivoting must open those that pull
     const QpccResult r = solve_qpcc(p, VecX::Ones(6));
-    if (!r.feasible) continue;
-    EXPECT_LE(r.lambda.tail(6).sum(), 0.2 + 1e-9);
+    pivots += r.pivots;
+    if (!r.feasible) {
+      EXPECT_NE(r.stop, QpccStop::converged);
+      continue;
+    }
+    ++feasible;
+    const double sum = r.lambda.tail(6).sum();
+    EXPECT_LE(sum, f_max + 1e-9);
+    capped += sum > f_max - 1e-9;
     EXPECT_LE(r.max_violation, 1e-8 * scale_of(p, r.lambda));
   }
+  std::printf("[ QPCC ] all-active start: %d of 20 feasible, force cap binding on %d, %d pivots\n",
+              feasible, capped, pivots);
+  EXPECT_GE(feasible, 10);
+  EXPECT_GE(pivots, 10);
 }
 
 TEST(Qpcc, BadInputThrows) {

@@ -211,8 +211,9 @@ struct ActiveSetQp::Impl {
       if (q > 0) r = R.topLeftCorner(q, q).triangularView<Eigen::Upper>().solve(d.head(q));
       double t1 = kInf;
       int k = -1;
+      const double r_tol = q ? 1e-15 * std::max(1.0, r.lpNorm<Eigen::Infinity>()) : 0.0;
       for (int i = 0; i < q; ++i) {
-        if (ws[i].eq || r(i) <= 1e-15 * std::max(1.0, r.lpNorm<Eigen::Infinity>())) continue;
+        if (ws[i].eq || r(i) <= r_tol) continue;
         const double ratio = u(i) / r(i);
         if (ratio < t1) t1 = ratio, k = i;
       }
@@ -478,7 +479,10 @@ QpResult ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm) {
                         "QP warm start: working set expected sizes " << s.m << "/" << s.n);
 
   // factorize H, or H + ρI when H is only semidefinite
-  const double hdiag = s.n ? std::max(1.0, s.p.H.diagonal().cwiseAbs().maxCoeff()) : 1.0;
+  // scale of H: the largest diagonal entry (relative, so that a uniformly scaled problem is
+  // treated the same way); an all-zero H (an LP) uses 1
+  double hdiag = s.n ? s.p.H.diagonal().cwiseAbs().maxCoeff() : 1.0;
+  if (!(hdiag > 0)) hdiag = 1.0;
   s.llt.compute(s.p.H);
   bool pd = s.llt.info() == Eigen::Success;
   if (pd && s.n > 0) {

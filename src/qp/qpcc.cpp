@@ -175,6 +175,7 @@ QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>
   r.active = active;
   r.branches_solved = 1;
   r.qp_iterations = qr.iterations;
+  r.qp_outer_iterations = qr.outer_iterations;
   fill(problem, st, qr.x, r);
   r.feasible = qr.status == QpStatus::optimal && feasible_point(problem, qr.x);
   r.stop = qr.status == QpStatus::optimal     ? QpccStop::converged
@@ -212,6 +213,7 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                        : solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
     first = false;
     out.qp_iterations += r.iterations;
+    out.qp_outer_iterations += r.outer_iterations;
     if (r.status == QpStatus::optimal && feasible_point(problem, r.x)) {
       const double obj = 0.5 * r.x.dot(st.qp.H * r.x) + st.qp.g.dot(r.x) + st.constant;
       if (obj < best_obj) {

@@ -97,6 +97,7 @@ void bm_qpcc_paper_scale(benchmark::State& state) {
   state.counters["pivots"] = r.pivots;
   state.counters["branch_qps"] = r.branches_solved;
   state.counters["qp_iterations"] = r.qp_iterations;
+  state.counters["qp_outer"] = r.qp_outer_iterations;
   state.counters["feasible"] = r.feasible ? 1 : 0;
   state.counters["converged"] = r.stop == qp::QpccStop::converged ? 1 : 0;
 }

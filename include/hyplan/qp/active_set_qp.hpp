@@ -70,7 +70,7 @@ struct QpSettings {
   double dependence_tol = 1e-10;   ///< new normal counted dependent if ‖d₂‖ ≤ tol·‖d‖
   int max_iterations = 0;          ///< working-set changes over all outer iterations; 0: auto
   int max_outer_iterations = 2000; ///< proximal-point iterations (semidefinite H)
-  double prox_rho = 0.0;           ///< proximal weight ρ; 0: auto (1e-7·max(1, max |H_ii|))
+  double prox_rho = 0.0;           ///< proximal weight ρ; 0: auto (1e-7·max |H_ii|, 1e-7 if H = 0)
   double prox_step_tol = 1e-11;    ///< stop when ‖x_{k+1} − x_k‖∞ ≤ tol·max(1, ‖x‖∞)
   /// or when ρ‖x_{k+1} − x_k‖∞ ≤ tol·max(1, ‖g‖∞, ‖Hx‖∞) (original stationarity at rounding level)
   double prox_stationarity_tol = 1e-13;

@@ -85,6 +85,7 @@ struct QpccResult {
   int pivots = 0;
   int branches_solved = 0;
   int qp_iterations = 0;       ///< sum of the branch QPs' working-set changes
+  int qp_outer_iterations = 0; ///< sum of the branch QPs' proximal iterations
   double max_violation = 0;    ///< of the returned point: complementarity, δ_c ≥ 0, λ_c ≥ 0,
                                ///< actuator bounds, force bounds (absolute)
   std::string cause;

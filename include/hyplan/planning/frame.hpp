@@ -1,0 +1,126 @@
+#pragma once
+/// @file frame.hpp
+/// One frame of the coupled arm + tissue system with constraints (DESIGN.md §3, paper eq. 7–14):
+///
+///  1. assemble A_q, b_q (arm) and A_p, b_p (tissue); factorize (CHOLMOD, symbolic reused);
+///  2. free motion Δu_free = A_q⁻¹ b_q, Δv_free = A_p⁻¹ b_p;
+///  3. collision: probe capsule samples vs the rectum wall (mapped on the tissue grid);
+///  4. rows: actuators (one per joint), contacts, effector (tip pose or needle line);
+///  5. W = h² (H_q A_q⁻¹ H_qᵀ + H_p A_p⁻¹ H_pᵀ), δ⁰ = δ_begin + h (H_q (u + Δu_free) + H_p (v + Δv_free));
+///  6. λ: direct — projected Gauss-Seidel on the MCP (actuator equality rows, Signorini
+///     contacts); inverse — the QPCC of eq. 13–14 (disjunctive method), started from a
+///     Gauss-Seidel contact solution with the previous frame's λ_a held;
+///  7. corrective motion Δu = Δu_free + h A_q⁻¹ H_qᵀ λ (same for the tissue), then velocities and
+///     positions (eq. 8–9).
+/// λ is in newtons (N·m for revolute actuators); rows are ordered [actuators, contacts,
+/// effectors]; only actuator and contact rows carry multipliers (λ_e = 0, paper §IV-A).
+
+#include <string>
+#include <vector>
+
+#include "hyplan/collision/probe_contact.hpp"
+#include "hyplan/collision/triangle_bvh.hpp"
+#include "hyplan/constraint/gauss_seidel.hpp"
+#include "hyplan/io/triangle_mesh.hpp"
+#include "hyplan/model/hybrid_arm.hpp"
+#include "hyplan/model/tissue.hpp"
+#include "hyplan/qp/qpcc.hpp"
+
+namespace hyplan {
+
+/// The contact surface: the rectum's inner wall (triangle normals into the lumen), mapped on the
+/// tissue grid vertex by vertex.
+struct ContactSurface {
+  MatX3i faces;
+  mapping::BarycentricMapping map;  ///< vertices x = B p
+  /// map.weights() in row-major order: the grid weights of one vertex are contiguous.
+  Eigen::SparseMatrix<double, Eigen::RowMajor, int> weights_by_vertex;
+};
+
+/// Maps a wall mesh given in the patient frame P onto the tissue grid (InputError naming `what`
+/// for vertices outside the grid).
+ContactSurface make_contact_surface(const Tissue& tissue, const TriangleMesh& wall_P,
+                                    const std::string& what);
+
+/// The coupled system (constant during a run).
+struct CoupledSystem {
+  const HybridArm* arm = nullptr;
+  const Tissue* tissue = nullptr;
+  const ContactSurface* wall = nullptr;  ///< may be null (no contact)
+  MatX3 probe_samples_P;                 ///< capsule sample centres in the probe frame P [m]
+  double probe_radius = 0.01;            ///< [m]
+  ContactOptions contact;
+};
+
+struct CoupledState {
+  ArmState arm;
+  TissueState tissue;
+  VecX lambda_a;  ///< previous frame's actuator forces (warm start / QPCC initial guess)
+  VecX lambda_c;  ///< previous frame's contact forces, by probe sample (size #samples)
+};
+
+CoupledState initial_coupled_state(const CoupledSystem& sys);
+
+/// What the effector rows ask for.
+struct EffectorTask {
+  enum class Kind { none, tip_pose, needle_line };
+  Kind kind = Kind::none;
+  SE3 X_W_goal = SE3::Identity();  ///< tip_pose: goal pose of the probe tip frame in W
+  double w_rot = 0.05;             ///< tip_pose: metres per radian of the rotation rows
+  const mapping::BarycentricMapping* target = nullptr;  ///< needle_line: the target (1 point)
+};
+
+struct FrameSettings {
+  double h = 0.01;
+  bool inverse = false;           ///< false: joints prescribed (direct); true: QPCC (inverse)
+  VecX q_target;                  ///< direct: joint coordinates at the end of the frame
+  double max_joint_step = 0.01;   ///< inverse: |Δq_r| per frame [rad]
+  VecX q_lower, q_upper;          ///< inverse: joint limits (empty: the URDF's)
+  double force_max = 5.0;         ///< Σλ_c ≤ F_max [N]
+  double force_min = 0.0;         ///< Σλ_c ≥ F_min while in contact [N]
+  double epsilon = 1e-3;
+  constraint::GsSettings gs{1e-10, 2000, 1e30};
+  qp::QpccSettings qpcc;
+};
+
+struct FrameReport {
+  StatusReport status;           ///< numerical trouble (non-SPD, not finite, solver failure)
+  int num_actuators = 0, num_contacts = 0, num_effector_rows = 0;
+  double effector_error = 0;     ///< ‖δ_e‖ at the start of the frame [m]
+  double effector_error_predicted = 0;  ///< ‖δ_e‖ predicted at the end of the frame [m]
+  double contact_force_sum = 0;  ///< Σλ_c [N]
+  double min_gap = 0;            ///< smallest contact gap at the start of the frame [m]
+  std::string solver;            ///< "gauss_seidel" or "qpcc"
+  std::string solver_status;     ///< GsStatus / QpccStop text
+  int solver_iterations = 0;     ///< GS sweeps, or QP iterations of the QPCC
+  int pivots = 0;
+  double gs_residual = 0;
+  bool goal_reached = false;     ///< QPCC: objective reached ~0
+  double t_assembly_ms = 0, t_factor_ms = 0, t_free_ms = 0, t_collision_ms = 0, t_w_ms = 0,
+         t_solve_ms = 0, t_correction_ms = 0;
+};
+
+struct FrameWorkspace {
+  ArmWorkspace arm;
+  TissueWorkspace tissue;
+  TriangleBvh bvh;
+  bool bvh_built = false;
+  std::vector<Contact> contacts;
+  VecX du_free, dv_free;
+  MatX Hq, Hp;   // rows × dofs
+  MatX Xq, Xp;   // A⁻¹ Hᵀ
+  MatX W;
+  VecX delta_begin, delta0;
+};
+
+FrameWorkspace make_frame_workspace(const CoupledSystem& sys);
+
+/// Effector violation δ_e (3 or 6 rows) and its Jacobians at the current state (no time step):
+/// for tests and for the plan's stopping rules.
+void effector_rows(const CoupledSystem& sys, const CoupledState& s, const EffectorTask& task,
+                   VecX& delta, MatX& Hq, MatX& Hp);
+
+FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSettings& settings,
+                       const EffectorTask& task, FrameWorkspace& ws);
+
+}  // namespace hyplan

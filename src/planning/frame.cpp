@@ -1,0 +1,337 @@
+#include "hyplan/planning/frame.hpp"
+
+#include <Eigen/Cholesky>
+#include <chrono>
+#include <limits>
+
+#include "hyplan/qp/active_set_qp.hpp"
+#include <cmath>
+
+#include "hyplan/core/check.hpp"
+#include "hyplan/core/se3.hpp"
+
+namespace hyplan {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+MatX3 rows3(const VecX& v) {
+  MatX3 x(v.size() / 3, 3);
+  for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = v.segment<3>(3 * i).transpose();
+  return x;
+}
+
+// World positions of the probe's capsule samples.
+MatX3 probe_samples_W(const CoupledSystem& sys, const ArmState& s) {
+  const SE3 X = s.X_WP();
+  MatX3 out(sys.probe_samples_P.rows(), 3);
+  for (Eigen::Index i = 0; i < out.rows(); ++i)
+    out.row(i) = (X * Vec3(sys.probe_samples_P.row(i).transpose())).transpose();
+  return out;
+}
+
+// The direct-mode MCP (eq. 11): k equality rows (actuators) and Signorini rows (contacts). The
+// actuator rows are eliminated exactly (Schur complement of W_aa), the contact LCP on the reduced
+// W_cc − W_ca W_aa⁻¹ W_ac is solved by projected Gauss-Seidel, and, if GS stops at its sweep cap,
+// its active set is polished by exact solves (a few principal pivots) before the residual test.
+struct McpSolution {
+  bool ok = false;
+  VecX lambda;
+  std::string status, cause;
+  int iterations = 0;
+  double residual = 0;
+};
+
+McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constraint::GsSettings& gs,
+                             const VecX& warm) {
+  McpSolution out;
+  const int n = static_cast<int>(W.rows()), c = n - k;
+  Eigen::LDLT<MatX> Waa(W.topLeftCorner(k, k));
+  if (k > 0 && (Waa.info() != Eigen::Success || !Waa.isPositive())) {
+    out.status = "zero_diagonal";
+    out.cause = "actuator compliance W_aa is not positive definite";
+    return out;
+  }
+  const MatX Wac = W.topRightCorner(k, c);
+  const MatX Wr = W.bottomRightCorner(c, c) - Wac.transpose() * Waa.solve(Wac);
+  const VecX dr = d0.tail(c) - Wac.transpose() * Waa.solve(d0.head(k));
+  VecX lc = VecX::Zero(c);
+  std::vector<constraint::RowType> types(c, constraint::RowType::signorini);
+  if (c > 0) {
+    const constraint::GsResult r = constraint::solve_gauss_seidel(Wr, dr, types, gs, warm.tail(c));
+    out.iterations = r.iterations;
+    out.status = constraint::to_string(r.status);
+    out.cause = r.cause;
+    if (r.status != constraint::GsStatus::converged && r.status != constraint::GsStatus::max_iterations)
+      return out;
+    lc = r.lambda;
+    if (r.status == constraint::GsStatus::max_iterations) {
+      // GS stalls on degenerate contact sets (many samples of a rigid probe on a coarse grid
+      // make Wr rank-deficient): finish with the equivalent convex QP
+      // min ½λᵀWrλ + drᵀλ, λ ≥ 0 (its KKT conditions are the LCP), warm-started at GS's point
+      qp::QpProblem q;
+      q.H = 0.5 * (Wr + Wr.transpose());
+      q.g = dr;
+      q.A.resize(0, c);
+      q.lbA.resize(0);
+      q.ubA.resize(0);
+      q.lb = VecX::Zero(c);
+      q.ub = VecX::Constant(c, std::numeric_limits<double>::infinity());
+      qp::QpWarmStart w;
+      w.x = lc;
+      const qp::QpResult qr = qp::solve_qp(q, {}, w);
+      if (qr.status == qp::QpStatus::optimal &&
+          constraint::mcp_residual(Wr, dr, types, qr.x) < constraint::mcp_residual(Wr, dr, types, lc))
+        lc = qr.x.cwiseMax(0.0);
+      out.iterations += qr.iterations;
+    }
+    out.residual = constraint::mcp_residual(Wr, dr, types, lc);
+    out.status = out.residual <= gs.tolerance ? "converged" : "max_iterations";
+  }
+  out.lambda.resize(n);
+  out.lambda.tail(c) = lc;
+  out.lambda.head(k) = -Waa.solve(d0.head(k) + Wac * lc);
+  out.ok = true;
+  return out;
+}
+}  // namespace
+
+CoupledState initial_coupled_state(const CoupledSystem& sys) {
+  CoupledState s;
+  s.arm = sys.arm->initial_state();
+  s.tissue = sys.tissue->rest_state();
+  s.lambda_a = VecX::Zero(sys.arm->num_joints());
+  s.lambda_c = VecX::Zero(sys.probe_samples_P.rows());
+  return s;
+}
+
+FrameWorkspace make_frame_workspace(const CoupledSystem& sys) {
+  FrameWorkspace ws;
+  ws.arm = sys.arm->make_workspace();
+  ws.tissue = sys.tissue->make_workspace();
+  return ws;
+}
+
+void effector_rows(const CoupledSystem& sys, const CoupledState& s, const EffectorTask& task,
+                   VecX& delta, MatX& Hq, MatX& Hp) {
+  const HybridArm& arm = *sys.arm;
+  const int nq = arm.num_dofs(), np = sys.tissue->num_dofs(), k0 = arm.probe_offset();
+  const Vec3 p_P = s.arm.p_WP;
+  const Mat3 R = s.arm.q_WP.toRotationMatrix();
+  if (task.kind == EffectorTask::Kind::tip_pose) {
+    // δ_e = [p_tip − p_goal; w_rot log(R_tip R_goalᵀ)]  (DESIGN.md §2b: current − goal)
+    const SE3 X_tip = arm.X_W_tip(s.arm);
+    const Vec3 phi = so3_log(X_tip.linear() * task.X_W_goal.linear().transpose());
+    delta.resize(6);
+    delta << X_tip.translation() - task.X_W_goal.translation(), task.w_rot * phi;
+    Hq.setZero(6, nq);
+    Hp.setZero(6, np);
+    Hq.block<3, 3>(0, k0) = Mat3::Identity();
+    Hq.block<3, 3>(0, k0 + 3) = -skew(X_tip.translation() - p_P);
+    Hq.block<3, 3>(3, k0 + 3) = task.w_rot * so3_left_jacobian_inverse(phi);
+  } else if (task.kind == EffectorTask::Kind::needle_line) {
+    // δ_e = (I − ddᵀ)(t − o): the target's offset from the needle line (DESIGN.md §4 step 2)
+    HYPLAN_DEMAND(task.target != nullptr && task.target->num_points() == 1);
+    const ProbeParams& pr = arm.params().probe;
+    const Vec3 d = R * pr.needle_dir_P;
+    const Vec3 a_o = R * pr.needle_origin_P;
+    const Vec3 o = p_P + a_o;
+    const Vec3 t = task.target->apply(s.tissue.p);
+    const Vec3 r = t - o;
+    const double sd = d.dot(r);
+    const Mat3 P = Mat3::Identity() - d * d.transpose();
+    delta = P * r;
+    Hq.setZero(3, nq);
+    Hq.block<3, 3>(0, k0) = -P;
+    Hq.block<3, 3>(0, k0 + 3) = P * skew(a_o) + sd * skew(d) - d * d.cross(r).transpose();
+    Hp = P * MatX(task.target->jacobian());
+  } else {
+    delta.resize(0);
+    Hq.resize(0, nq);
+    Hp.resize(0, np);
+  }
+}
+
+FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSettings& set,
+                       const EffectorTask& task, FrameWorkspace& ws) {
+  FrameReport rep;
+  const HybridArm& arm = *sys.arm;
+  const Tissue& tissue = *sys.tissue;
+  const int k = arm.num_joints(), nq = arm.num_dofs(), np = tissue.num_dofs();
+  const double h = set.h;
+  rep.num_actuators = k;
+  if (!set.inverse)
+    HYPLAN_THROW_UNLESS(set.q_target.size() == k, "direct frame: expected " << k << " joint targets");
+
+  // 1-2. assembly, factorization, free motion
+  auto t0 = Clock::now();
+  rep.status = arm.assemble(s.arm, h, ws.arm);
+  if (rep.status.ok()) rep.status = tissue.assemble(s.tissue, h, ws.tissue);
+  rep.t_assembly_ms = ms_since(t0);
+  if (!rep.status.ok()) return rep;
+  t0 = Clock::now();
+  ws.du_free = ws.arm.chol.solve(ws.arm.b);
+  ws.dv_free = ws.tissue.chol.solve(ws.tissue.b);
+  rep.t_free_ms = ms_since(t0);
+
+  // 3. collision
+  t0 = Clock::now();
+  ws.contacts.clear();
+  if (sys.wall) {
+    const MatX3 V = rows3(sys.wall->map.apply(s.tissue.p));
+    if (!ws.bvh_built) {
+      ws.bvh.build(V, sys.wall->faces);
+      ws.bvh_built = true;
+    } else {
+      ws.bvh.refit(V);
+    }
+    detect_contacts(ws.bvh, probe_samples_W(sys, s.arm), sys.probe_radius, sys.contact, ws.contacts);
+  }
+  rep.t_collision_ms = ms_since(t0);
+  const int c = static_cast<int>(ws.contacts.size());
+  rep.num_contacts = c;
+
+  // 4. rows [actuators, contacts, effectors]
+  t0 = Clock::now();
+  VecX de;
+  MatX Heq, Hep;
+  effector_rows(sys, s, task, de, Heq, Hep);
+  const int e = static_cast<int>(de.size());
+  rep.num_effector_rows = e;
+  rep.effector_error = de.norm();
+  const int m = k + c + e;
+  ws.Hq.setZero(m, nq);
+  ws.Hp.setZero(m, np);
+  ws.delta_begin.resize(m);
+  for (int i = 0; i < k; ++i) {
+    ws.Hq(i, i) = 1.0;
+    ws.delta_begin(i) = set.inverse ? s.arm.q_r(i) : s.arm.q_r(i) - set.q_target(i);
+  }
+  rep.min_gap = c ? 1e300 : 0.0;
+  for (int j = 0; j < c; ++j) {
+    const Contact& ct = ws.contacts[j];
+    const int row = k + j;
+    const Vec3 x = s.arm.X_WP() * Vec3(sys.probe_samples_P.row(ct.sample).transpose());
+    const Vec3& n = ct.normal;
+    // probe side: H_c(q) = nᵀ J_probe(x) (DESIGN.md §2b)
+    ws.Hq.block<1, 3>(row, arm.probe_offset()) = n.transpose();
+    ws.Hq.block<1, 3>(row, arm.probe_offset() + 3) = (x - s.arm.p_WP).cross(n).transpose();
+    // tissue side: H_c(p) = −nᵀ ∂x_wall/∂p, x_wall = Σ_a bary_a x_{v_a}, x_v = Σ_g w_vg p_g
+    for (int a = 0; a < 3; ++a) {
+      const int vtx = sys.wall->faces(ct.triangle, a);
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(
+               sys.wall->weights_by_vertex, vtx);
+           it; ++it)
+        ws.Hp.block<1, 3>(row, 3 * it.col()) -= ct.bary(a) * it.value() * n.transpose();
+    }
+    ws.delta_begin(row) = ct.gap;
+    rep.min_gap = std::min(rep.min_gap, ct.gap);
+  }
+  ws.Hq.bottomRows(e) = Heq;
+  ws.Hp.bottomRows(e) = Hep;
+  ws.delta_begin.tail(e) = de;
+
+  // 5. compliance and free-motion violations (DESIGN.md §2b)
+  ws.Xq.resize(nq, m);
+  ws.Xp.resize(np, m);
+  ws.arm.chol.solve_multi(ws.Hq.transpose(), ws.Xq);
+  ws.tissue.chol.solve_multi(ws.Hp.transpose(), ws.Xp);
+  ws.W.noalias() = ws.Hq * ws.Xq;
+  ws.W.noalias() += ws.Hp * ws.Xp;
+  ws.W *= h * h;
+  ws.W = 0.5 * (ws.W + ws.W.transpose()).eval();
+  const VecX u = s.arm.velocity();
+  ws.delta0 = ws.delta_begin + h * (ws.Hq * (u + ws.du_free) + ws.Hp * (s.tissue.v + ws.dv_free));
+  rep.t_w_ms = ms_since(t0);
+
+  // 6. multipliers λ = [λ_a, λ_c]
+  t0 = Clock::now();
+  const int nl = k + c;
+  VecX lambda = VecX::Zero(nl);
+  VecX lc_prev(c);
+  for (int j = 0; j < c; ++j) lc_prev(j) = s.lambda_c(ws.contacts[j].sample);
+  if (!set.inverse) {
+    const McpSolution mcp =
+        solve_direct_mcp(ws.W.topLeftCorner(nl, nl), ws.delta0.head(nl), k, set.gs,
+                         (VecX(nl) << s.lambda_a, lc_prev).finished());
+    rep.solver = "gauss_seidel";
+    rep.solver_status = mcp.status;
+    rep.solver_iterations = mcp.iterations;
+    rep.gs_residual = mcp.residual;
+    if (!mcp.ok) {
+      rep.status = {NumericStatus::diverged, "Gauss-Seidel: " + mcp.status + " " + mcp.cause};
+      return rep;
+    }
+    lambda = mcp.lambda;
+  } else {
+    qp::QpccProblem pb;
+    pb.W_e = ws.W.block(nl, 0, e, nl);
+    pb.W_a = ws.W.block(0, 0, k, nl);
+    pb.W_c = ws.W.block(k, 0, c, nl);
+    pb.delta0_e = ws.delta0.tail(e);
+    pb.delta0_a = ws.delta0.head(k);
+    pb.delta0_c = ws.delta0.segment(k, c);
+    const VecX qlo = set.q_lower.size() == k ? set.q_lower : arm.params().chain.lower_limits();
+    const VecX qhi = set.q_upper.size() == k ? set.q_upper : arm.params().chain.upper_limits();
+    pb.delta_a_lo = (s.arm.q_r.array() - set.max_joint_step).max(qlo.array());
+    pb.delta_a_hi = (s.arm.q_r.array() + set.max_joint_step).min(qhi.array());
+    pb.F_max = set.force_max;
+    pb.F_min = set.force_min;
+    pb.epsilon = set.epsilon;
+    // initial contact guess: Gauss-Seidel on the contacts with the previous λ_a held
+    VecX guess = VecX::Zero(c);
+    if (c > 0) {
+      const VecX d0c = pb.delta0_c + ws.W.block(k, 0, c, k) * s.lambda_a;
+      std::vector<constraint::RowType> types(c, constraint::RowType::signorini);
+      const constraint::GsResult gs =
+          constraint::solve_gauss_seidel(ws.W.block(k, k, c, c), d0c, types, set.gs, lc_prev);
+      guess = gs.lambda;
+    }
+    const qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);
+    rep.solver = "qpcc";
+    rep.solver_status = qp::to_string(r.stop);
+    rep.solver_iterations = r.qp_iterations;
+    rep.pivots = r.pivots;
+    rep.goal_reached = r.goal_reached;
+    if (!r.feasible) {
+      rep.status = {NumericStatus::invalid_input, "QPCC found no feasible point (" +
+                                                      rep.solver_status + ": " + r.cause + ")"};
+      return rep;
+    }
+    lambda = r.lambda;
+  }
+  rep.effector_error_predicted =
+      e ? (ws.delta0.tail(e) + ws.W.block(nl, 0, e, nl) * lambda).norm() : 0.0;
+  rep.contact_force_sum = lambda.tail(c).sum();
+  rep.t_solve_ms = ms_since(t0);
+
+  // 7. corrective motion and integration (eq. 8-9)
+  t0 = Clock::now();
+  const VecX du = ws.du_free + h * ws.Xq.leftCols(nl) * lambda;
+  const VecX dv = ws.dv_free + h * ws.Xp.leftCols(nl) * lambda;
+  if (!du.allFinite() || !dv.allFinite()) {
+    rep.status = {NumericStatus::not_finite, "corrective motion is not finite"};
+    return rep;
+  }
+  s.arm.set_velocity(u + du);
+  arm.integrate_positions(s.arm, h);
+  s.tissue.v += dv;
+  s.tissue.p += h * s.tissue.v;
+  s.lambda_a = lambda.head(k);
+  s.lambda_c.setZero();
+  for (int j = 0; j < c; ++j) s.lambda_c(ws.contacts[j].sample) = lambda(k + j);
+  rep.t_correction_ms = ms_since(t0);
+  return rep;
+}
+
+ContactSurface make_contact_surface(const Tissue& tissue, const TriangleMesh& wall_P,
+                                    const std::string& what) {
+  ContactSurface cs{wall_P.F, tissue.embed(wall_P.V, what), {}};
+  cs.weights_by_vertex = cs.map.weights();
+  return cs;
+}
+
+}  // namespace hyplan

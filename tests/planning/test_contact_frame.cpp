@@ -1,0 +1,164 @@
+// Contact in direct kinematics (paper §III-B): the probe pushed into a soft wall by prescribed
+// joint motion; frictionless Signorini contact through projected Gauss-Seidel.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include "hyplan/planning/frame.hpp"
+
+using namespace hyplan;
+
+namespace {
+struct Setup {
+  std::unique_ptr<HybridArm> arm;
+  std::unique_ptr<Tissue> tissue;
+  std::unique_ptr<ContactSurface> wall;
+  CoupledSystem sys;
+};
+
+// arm5 at zero joints holds the probe horizontally along +x; its base is placed so that the probe
+// spans x ∈ [-0.1, 0.1] at z = 0. A tissue block below, with a flat wall mesh 2 mm under the
+// probe's surface (normals up, toward the probe).
+std::unique_ptr<Setup> make_setup(int layers = 11, int per_layer = 16) {
+  auto st = std::make_unique<Setup>();
+  HybridArmParams ap;
+  ap.chain = kinematics::load_serial_chain(std::string(HYPLAN_SOURCE_DIR) + "/data/robots/arm5.urdf",
+                                           "base_link", "tool0");
+  ap.X_WB = SE3(Eigen::Translation3d(-0.5692 - 0.06 - 0.1, 0, -0.514159));
+  ap.q0 = VecX::Zero(5);
+  ap.cylinder = {0.03, 0.06, layers, per_layer};
+  ap.fem.damping = {0.1, 0.01};
+  st->arm = std::make_unique<HybridArm>(ap);
+  TissueParams tp;
+  tp.grid.origin = Vec3(-0.15, -0.08, -0.09);
+  tp.grid.nx = 7, tp.grid.ny = 5, tp.grid.nz = 4;
+  tp.grid.spacing = Vec3(0.05, 0.04, 0.027);
+  tp.fixed_faces = {"z_min", "x_min", "x_max", "y_min", "y_max"};
+  tp.fem.damping = {0.1, 0.01};
+  st->tissue = std::make_unique<Tissue>(tp);
+  // wall: a 13×5 vertex plate at z = -0.012, triangles oriented with +z normals
+  TriangleMesh wall;
+  const int nx = 13, ny = 5;
+  wall.V.resize(nx * ny, 3);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) wall.V.row(i + nx * j) = Vec3(-0.12 + 0.02 * i, -0.04 + 0.02 * j, -0.012);
+  wall.F.resize(2 * (nx - 1) * (ny - 1), 3);
+  int f = 0;
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const int a = i + nx * j, b = a + 1, c = a + nx + 1, d = a + nx;
+      wall.F.row(f++) << a, b, c;
+      wall.F.row(f++) << a, c, d;
+    }
+  st->wall = std::make_unique<ContactSurface>(make_contact_surface(*st->tissue, wall, "wall"));
+  st->sys.arm = st->arm.get();
+  st->sys.tissue = st->tissue.get();
+  st->sys.wall = st->wall.get();
+  st->sys.probe_samples_P = capsule_samples(Vec3(0, 0, 0.02), Vec3(0, 0, 0.2), 19);
+  st->sys.probe_radius = 0.01;
+  st->sys.contact.alarm_distance = 0.004;
+  return st;
+}
+}  // namespace
+
+TEST(ContactFrame, ComplianceEqualsDenseSchurComplement) {
+  auto st = make_setup(4, 9);
+  CoupledState s = initial_coupled_state(st->sys);
+  // bring the probe into the alarm zone: lower it by 2.5 mm
+  s.arm.p_WP.z() -= 0.0025;
+  FrameWorkspace ws = make_frame_workspace(st->sys);
+  FrameSettings set;
+  set.q_target = s.arm.q_r;
+  EffectorTask tip;
+  tip.kind = EffectorTask::Kind::tip_pose;
+  tip.X_W_goal = st->arm->X_W_tip(s.arm) * SE3(Eigen::Translation3d(0.01, 0, 0));
+  const FrameReport r = step_frame(st->sys, s, set, tip, ws);
+  ASSERT_TRUE(r.status.ok()) << r.status.cause;
+  ASSERT_GT(r.num_contacts, 0);
+  const MatX Aq = MatX(ws.arm.A), Ap = MatX(ws.tissue.A);
+  const MatX Wd = set.h * set.h *
+                  (ws.Hq * Aq.inverse() * ws.Hq.transpose() + ws.Hp * Ap.inverse() * ws.Hp.transpose());
+  EXPECT_LE((ws.W - Wd).norm(), 1e-10 * Wd.norm());
+  std::printf("  %d rows (%d actuators, %d contacts, %d effector): |W - dense| / |W| = %.2e\n",
+              static_cast<int>(ws.W.rows()), r.num_actuators, r.num_contacts, r.num_effector_rows,
+              (ws.W - Wd).norm() / Wd.norm());
+}
+
+TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve) {
+  auto st = make_setup();
+  CoupledState s = initial_coupled_state(st->sys);
+  FrameWorkspace ws = make_frame_workspace(st->sys);
+  FrameSettings set;
+  VecX q = s.arm.q_r;
+  FrameReport r;
+  int max_contacts = 0;
+  for (int frame = 0; frame < 160; ++frame) {
+    if (frame < 60) q(1) += 0.01 / 60;  // shoulder pitch: the probe goes down about 8 mm
+    set.q_target = q;
+    r = step_frame(st->sys, s, set, EffectorTask{}, ws);
+    ASSERT_TRUE(r.status.ok()) << "frame " << frame << ": " << r.status.cause;
+    EXPECT_EQ(r.solver_status, "converged") << "frame " << frame << " residual " << r.gs_residual << " contacts " << r.num_contacts << " sweeps " << r.solver_iterations;
+    max_contacts = std::max(max_contacts, r.num_contacts);
+    // no penetration beyond the linearization error, forces push, complementarity
+    for (int j = 0; j < r.num_contacts; ++j) {
+      const double lam = s.lambda_c(ws.contacts[j].sample);
+      EXPECT_GE(lam, 0.0);
+    }
+    if (r.num_contacts) EXPECT_GT(r.min_gap, -5e-4) << "frame " << frame;
+  }
+  ASSERT_GT(max_contacts, 0);
+  // settled: gaps of the loaded contacts ~0, the others open
+  double lam_sum = 0;
+  for (int j = 0; j < r.num_contacts; ++j) {
+    const double lam = s.lambda_c(ws.contacts[j].sample);
+    lam_sum += lam;
+    if (lam > 1e-6) {
+      EXPECT_LT(std::abs(ws.delta0(r.num_actuators + j) + (ws.W.row(r.num_actuators + j).head(r.num_actuators + r.num_contacts) *
+                                                        (VecX(r.num_actuators + r.num_contacts) << s.lambda_a, [&] {
+                                                          VecX l(r.num_contacts);
+                                                          for (int i = 0; i < r.num_contacts; ++i) l(i) = s.lambda_c(ws.contacts[i].sample);
+                                                          return l;
+                                                        }()).finished())(0)),
+                1e-8);
+    }
+  }
+  std::printf("  settled: %d contacts, total force %.4f N, min gap %.3e m\n", r.num_contacts, lam_sum,
+              r.min_gap);
+  EXPECT_GT(lam_sum, 0.05);
+  // the tissue's settled shape is the static FEM solution under the same contact forces: prescribe
+  // the settled wall displacement at the contact points and compare the reaction with Σλ
+  const Tissue& tissue = *st->tissue;
+  TissueState ts = tissue.rest_state();
+  TissueWorkspace tws = tissue.make_workspace();
+  const int c = r.num_contacts;
+  MatX G(c, tissue.num_dofs());
+  VecX g_target(c);
+  {
+    // contact rows' tissue side, −nᵀ ∂x_wall/∂p, evaluated like the frame does (rows k..k+c of Hp)
+    CoupledState probe = s;
+    FrameWorkspace w2 = make_frame_workspace(st->sys);
+    FrameSettings s2 = set;
+    step_frame(st->sys, probe, s2, EffectorTask{}, w2);  // only to get rows at the settled state
+    G = w2.Hp.middleRows(r.num_actuators, w2.contacts.size());
+    ASSERT_EQ(static_cast<int>(w2.contacts.size()), c);
+    g_target = G * s.tissue.p;
+  }
+  VecX mu = VecX::Zero(c);
+  for (int it = 0; it < 30; ++it) {
+    tissue.compute_forces_stiffness(ts, tws);
+    const MatX K = MatX(tws.K_p);
+    MatX KKT = MatX::Zero(tissue.num_dofs() + c, tissue.num_dofs() + c);
+    KKT.topLeftCorner(tissue.num_dofs(), tissue.num_dofs()) = K;
+    KKT.topRightCorner(tissue.num_dofs(), c) = -G.transpose();
+    KKT.bottomLeftCorner(c, tissue.num_dofs()) = -G;
+    VecX rhs(tissue.num_dofs() + c);
+    rhs << tws.f + G.transpose() * mu, -(g_target - G * ts.p);
+    const VecX sol = KKT.fullPivLu().solve(rhs);
+    ts.p += sol.head(tissue.num_dofs());
+    mu += sol.tail(c);
+    if (sol.norm() < 1e-13) break;
+  }
+  std::printf("  static solve with the same wall displacement: reaction sum %.4f N (dynamic %.4f N)\n",
+              mu.sum(), lam_sum);
+  EXPECT_NEAR(mu.sum(), lam_sum, 0.02 * lam_sum);
+}

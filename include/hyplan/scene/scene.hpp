@@ -1,0 +1,166 @@
+#pragma once
+/// @file scene.hpp
+/// The scene data model: everything a plan or a simulation needs, read from a YAML scene file
+/// (docs/scene-format.md, `format: 1`) by `load_scene` (scene_io.hpp). Plain structs, SI units
+/// (m, kg, s, N, Pa, rad); the defaults are those of DESIGN.md §2c and §4. A SceneSpec that came
+/// out of `load_scene` is validated: the planner may rely on every constraint documented here.
+///
+/// Frames (DESIGN.md §2c, Drake monogram notation):
+///  - W  world: z up, x the insertion axis (the probe enters moving in +x), y = z × x;
+///  - P  patient frame: X_WP = translation (0, 0, bed_height); grid, organs, targets and insertion
+///       waypoints are given in P, so they move with the bed;
+///  - B  robot base link frame, X_WB fixed in W;
+///  - E  the robot tip link frame (tool0 by default): the soft cylinder's first layer;
+///  - C  the soft cylinder's frame: X_EC (default identity), cylinder axis = C's z, first layer at
+///       C's origin, last layer at z = length;
+///  - M  probe frame: at the centre of the cylinder's last layer (X_CM = translation (0,0,length)
+///       at rest), z along the probe; the tip and the needle line are given in M.
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "hyplan/core/types.hpp"
+#include "hyplan/fem/corotational_hex.hpp"
+#include "hyplan/fem/hex_mesh.hpp"
+#include "hyplan/fem/material.hpp"
+
+namespace hyplan::scene {
+
+/// The only scene-file format version this library reads.
+inline constexpr int kSceneFormat = 1;
+
+/// The rigid arm.
+struct RobotSpec {
+  std::string urdf;                  ///< absolute path of the URDF file (resolved, exists)
+  std::string base_link = "base_link";  ///< chain base B (URDF link name)
+  std::string tip_link = "tool0";    ///< chain tip E (URDF link name)
+  SE3 X_WB = SE3::Identity();        ///< base pose in the world
+  /// Initial joint angles, chain order [rad] (m for prismatic joints); one per moving joint of
+  /// the chain base_link → tip_link, inside the (overridden) limits. Empty in the YAML = all zero
+  /// (filled with zeros by load_scene, so after loading its size is the joint count).
+  VecX initial_joints;
+  /// Joint limit overrides, chain order [rad]: either empty (keep the URDF limits) or one entry
+  /// per joint; NaN (`.nan` in YAML) keeps that joint's URDF limit. lower < upper where both given.
+  VecX joint_lower;
+  VecX joint_upper;
+  double max_joint_step = 0.01;      ///< per-frame joint step limit |Δq| [rad/frame], > 0
+  SE3 X_EC = SE3::Identity();        ///< the soft cylinder's pose in the tip link frame E
+};
+
+/// The soft silicone cylinder between the arm and the probe.
+struct SoftPartSpec {
+  /// Procedural cylinder (DESIGN.md §2c): r 30 mm, L 60 mm, 11 layers × 16 nodes = 176 nodes.
+  /// nodes_per_layer must be a perfect square k² with k ≥ 2 (k×k node grid mapped onto the disc);
+  /// layers ≥ 2.
+  CylinderSpec cylinder;
+  /// Reserved: a hexahedral mesh file replacing the procedural cylinder ("" = procedural). Only
+  /// "" is accepted by format 1 for now (a non-empty value is rejected as not yet supported).
+  std::string mesh;
+  Material material{0.8e6, 0.45, 1100.0};  ///< E [Pa] > 0, ν ∈ (−1, 0.5), ρ [kg/m³] ≥ 0
+  RayleighDamping damping{0.1, 0.01};     ///< α [1/s] ≥ 0, β [s] ≥ 0
+  RotationMethod rotation = RotationMethod::polar;  ///< element rotation (YAML: polar | large)
+};
+
+/// The rigid ultrasound probe with its needle guide, all in the probe frame M.
+struct ProbeSpec {
+  double mass = 0.15;    ///< [kg] > 0
+  double length = 0.2;   ///< [m] > 0, along M's z from the cylinder's last layer
+  double radius = 0.01;  ///< [m] > 0 (collision capsule radius; 20 mm diameter)
+  /// Optional visual/collision mesh (absolute path, exists), in M; "" = procedural cylinder.
+  std::string mesh;
+  Vec3 tip{0.0, 0.0, 0.2};               ///< tip point p_M [m]: origin of the step-1 effector
+  Vec3 needle_origin{0.0, 0.0, 0.2};     ///< needle line origin o in M [m]
+  Vec3 needle_direction{0.0, 0.0, 1.0};  ///< unit direction d in M (normalized on read; ≠ 0)
+  double needle_max_depth = 0.08;        ///< needle segment length along d [m] > 0
+  int collision_samples = 21;            ///< sample points along the probe axis, ≥ 2
+};
+
+/// An organ surface mapped onto the patient grid.
+struct OrganSpec {
+  std::string name;  ///< unique among organs
+  /// "rectum" (the contact surface; exactly one organ has this role), "prostate" (voxelized
+  /// volume, default E 1 kPa, ν 0.3), "bone" (voxelized volume, default E 1 GPa, ν 0.3, rigidifies
+  /// the grid), "bladder" or "other" (mapped surface only, for display and reports).
+  std::string role;
+  std::string mesh;  ///< absolute path of the triangle surface (STL/OBJ/PLY...), in P [m]; exists
+  /// Volume material for the "prostate" and "bone" roles (defaults above); unset for the others
+  /// (giving one for a surface-only role is an error).
+  std::optional<Material> material;
+};
+
+/// The deformable patient model (paper §III).
+struct PatientSpec {
+  Vec3 grid_min{-0.08, -0.08, -0.06};  ///< grid box corner in P [m]
+  Vec3 grid_max{0.12, 0.08, 0.12};     ///< opposite corner, > grid_min component-wise
+  std::array<int, 3> grid_nodes{7, 7, 4};  ///< nodes along x, y, z, each ≥ 2 (196 nodes)
+  Material tissue{5e3, 0.0, 1000.0};       ///< grid material (paper: 5 kPa, ν 0)
+  RayleighDamping damping{0.1, 0.01};
+  /// Grid faces whose nodes are held by springs: a non-empty subset (no repeats) of x_min, x_max,
+  /// y_min, y_max, z_min, z_max. Default: the four faces parallel to the insertion axis (paper:
+  /// "four of its sides"), leaving the entry face x_min and the cranial face x_max free.
+  std::vector<std::string> fixed_sides{"y_min", "y_max", "z_min", "z_max"};
+  double spring_stiffness = 1e5;   ///< per held node [N/m] > 0
+  std::vector<OrganSpec> organs;   ///< at least the rectum
+  double bed_height = 0.0;         ///< z offset of P in W [m]
+  double bed_height_min = -0.05;   ///< allowed range for the bed search [m]:
+  double bed_height_max = 0.05;    ///<   min ≤ bed_height ≤ max, min < max
+  double prostate_voxel_size = 0.004;  ///< edge of the prostate/bone voxel hexahedra [m] > 0
+};
+
+/// A lesion to sample.
+struct TargetSpec {
+  std::string name;    ///< unique
+  Vec3 center_P;       ///< centre in P [m], strictly inside the grid box
+  double radius = 0.005;  ///< [m] > 0
+};
+
+/// A pose the probe tip frame passes through during insertion (step 1).
+struct WaypointSpec {
+  /// Goal pose of the probe tip frame in P: position [m] inside the grid box (except the first
+  /// waypoint, the approach pose outside the body, which may lie outside), rotation R_PT.
+  SE3 X_PT = SE3::Identity();
+};
+
+/// The plan parameters (DESIGN.md §4).
+struct PlanningSpec {
+  std::vector<WaypointSpec> insertion_waypoints;  ///< at least one
+  double waypoint_step = 0.002;              ///< goal advance per frame [m] > 0
+  double waypoint_step_angle = 0.017453292519943295;  ///< [rad] > 0 (1°)
+  double insertion_tolerance = 0.001;        ///< last waypoint reached within [m] > 0
+  double insertion_tolerance_angle = 0.017453292519943295;  ///< and [rad] > 0 (1°)
+  double alignment_tolerance = 1e-4;         ///< ‖δ_e‖ at the end of step 2 [m] > 0
+  int insertion_frame_cap = 400;             ///< frames ≥ 1
+  int alignment_frame_cap = 400;             ///< frames per target ≥ 1
+  double epsilon = 1e-3;                     ///< energy weight ε of the QPCC ≥ 0
+  double w_rot = 0.05;                       ///< rotation-row length scale [m/rad] > 0
+  double force_max = 5.0;                    ///< Σλ_c ≤ F_max [N] > 0
+  std::optional<double> force_min;           ///< Σλ_c ≥ F_min [N], 0 ≤ F_min < F_max
+  bool bed_search = true;                    ///< search the bed height for unreached targets
+  int bed_search_evaluations = 12;           ///< NLopt evaluations per target ≥ 1
+  double rest_velocity_tol = 1e-3;           ///< "at rest": max |q̇_r| below this [rad/s] > 0
+};
+
+/// A whole scene.
+struct SceneSpec {
+  int format = kSceneFormat;  ///< must be 1
+  std::string source_path;    ///< the scene file as given ("" when parsed from text)
+  std::string base_dir;       ///< absolute directory relative paths were resolved against
+  double time_step = 0.01;    ///< h [s] > 0
+  Vec3 gravity{0.0, 0.0, -9.81};  ///< [m/s²] in W (acts on arm, cylinder, probe; not tissue)
+  RobotSpec robot;
+  SoftPartSpec soft_part;
+  ProbeSpec probe;
+  PatientSpec patient;
+  std::vector<TargetSpec> targets;  ///< at least one, names unique
+  PlanningSpec planning;
+};
+
+/// X_WP for a bed height h: translation (0, 0, h).
+SE3 patient_pose(double bed_height);
+
+/// Index of the organ with role "rectum" (load_scene guarantees exactly one).
+int rectum_index(const PatientSpec& patient);
+
+}  // namespace hyplan::scene

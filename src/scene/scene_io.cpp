@@ -47,6 +47,7 @@ struct Ctx {
   std::string file;
   fs::path base_dir;
   std::map<std::string, std::string> overrides;
+  std::string note;  ///< appended to every message (e.g. which scene line named this file)
 };
 
 /// The override that produced `path` (or a parent of it), if any.
@@ -69,7 +70,7 @@ const std::string* override_for(const Ctx& c, const std::string& path) {
   } else if (n.IsDefined() && n.Mark().line >= 0) {
     os << ":" << n.Mark().line + 1;
   }
-  os << ": " << (path.empty() ? "<top level>" : path) << ": " << msg;
+  os << ": " << (path.empty() ? "<top level>" : path) << ": " << msg << c.note;
   throw InputError(os.str());
 }
 
@@ -99,6 +100,16 @@ std::string describe(const YAML::Node& n) {
 
 // ------------------------------------------------------------------------------------------
 // scalars
+
+/// Shortest text that reads back to the same double (YAML spellings for NaN and infinities).
+std::string num(double v) {
+  if (std::isnan(v)) return ".nan";
+  if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
+  char buf[64];
+  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  HYPLAN_DEMAND(ec == std::errc());
+  return std::string(buf, end);
+}
 
 bool is_plain_scalar(const YAML::Node& n) { return n.IsScalar() && n.Tag() != "!"; }
 
@@ -352,7 +363,7 @@ Mat3 read_orientation(const Ctx& c, const MapReader& m, bool allow_axis, const M
         read_vec3(c, n[i], index_path(m.sub(k), i), "(a rotation matrix row)").transpose();
   if (!is_rotation(R, 1e-6))
     fail(c, n, m.sub(k), "expected a rotation matrix (orthonormal rows, det +1, to 1e-6), got a "
-                         "matrix with det " + std::to_string(R.determinant()));
+                         "matrix with det " + num(R.determinant()));
   if (!is_rotation(R, 1e-12)) {
     // hand-typed rows (0.7071...): snap to the nearest rotation so downstream code sees one
     const Eigen::JacobiSVD<Mat3> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -440,7 +451,7 @@ RobotSpec read_robot(const Ctx& c, const YAML::Node& n) {
       fail(c, m.has("joint_lower") ? m.get("joint_lower") : m.get("joint_upper"),
            m.has("joint_lower") ? m.sub("joint_lower") : m.sub("joint_upper"),
            "expected lower < upper for joint '" + chain.joints[i].name + "', got lower " +
-               std::to_string(lo(i)) + " >= upper " + std::to_string(hi(i)));
+               num(lo(i)) + " >= upper " + num(hi(i)));
     if (r.initial_joints(i) < lo(i) || r.initial_joints(i) > hi(i)) {
       std::ostringstream os;
       os << "expected joint '" << chain.joints[i].name << "' within its limits [" << lo(i) << ", "
@@ -678,7 +689,7 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   if (m.has("force_min")) {
     const double fmax = p.force_max;
     p.force_min = m.number("force_min", 0.0, [fmax](double v) { return v >= 0 && v < fmax; },
-                           "a number in [0, force_max = " + std::to_string(fmax) + ") N");
+                           "a number in [0, force_max = " + num(fmax) + ") N");
   }
   p.bed_search = m.boolean("bed_search", p.bed_search);
   p.bed_search_evaluations = m.integer("bed_search_evaluations", p.bed_search_evaluations, 1, "");
@@ -713,7 +724,10 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
     read_target_list(c, m.get("targets"), "targets", s.patient, s.targets);
   } else {
     const std::string tf = m.file(m.get("targets_file"), "targets_file", "a targets file (JSON or YAML)");
-    Ctx tc{tf, fs::path(tf).parent_path(), {}};
+    const YAML::Node tf_node = m.get("targets_file");
+    Ctx tc{tf, fs::path(tf).parent_path(), {},
+           " (in the targets_file named at " + c.file +
+               (tf_node.Mark().line >= 0 ? ":" + std::to_string(tf_node.Mark().line + 1) : "") + ")"};
     YAML::Node troot;
     try {
       troot = YAML::LoadFile(tf);
@@ -793,7 +807,9 @@ void apply_override(Ctx& c, YAML::Node& root, const std::string& text) {
 }
 
 SceneSpec parse_root(Ctx& c, YAML::Node root, const std::vector<std::string>& overrides) {
-  if (!root.IsDefined() || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  if (!root.IsDefined() || root.IsNull())
+    throw InputError(c.file + ":1: <top level>: expected a map of scene sections (format: 1, "
+                     "robot, patient, ...), got an empty document");
   for (const std::string& o : overrides) {
     if (!root.IsMap()) break;  // read_scene reports it
     apply_override(c, root, o);
@@ -814,14 +830,6 @@ SceneSpec parse_with_ctx(Ctx& c, const std::string& text, const std::vector<std:
 // ------------------------------------------------------------------------------------------
 // writer
 
-std::string num(double v) {
-  if (std::isnan(v)) return ".nan";
-  if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
-  char buf[64];
-  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  HYPLAN_DEMAND(ec == std::errc());
-  return std::string(buf, end);
-}
 template <typename V>
 std::string list(const V& v) {
   std::string s = "[";
@@ -856,7 +864,7 @@ std::string damping(const RayleighDamping& d) {
 SceneSpec parse_scene(const std::string& yaml_text, const std::string& source_path,
                       const std::vector<std::string>& overrides) {
   Ctx c{source_path.empty() ? "<string>" : source_path,
-        source_path.empty() ? fs::current_path() : fs::absolute(source_path).parent_path(), {}};
+        source_path.empty() ? fs::current_path() : fs::absolute(source_path).parent_path(), {}, ""};
   SceneSpec s = parse_with_ctx(c, yaml_text, overrides);
   s.source_path = source_path;
   return s;

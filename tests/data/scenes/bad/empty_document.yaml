@@ -1,0 +1,2 @@
+# expect: expected a map of scene sections
+# an empty file

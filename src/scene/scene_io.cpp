@@ -579,9 +579,10 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
     std::ostringstream os;
     os << "expected bed_height_min < bed_height_max and bed_height within them, got bed_height "
        << p.bed_height << " and range [" << p.bed_height_min << ", " << p.bed_height_max << "]";
-    const char* k = m.has("bed_height_min") ? "bed_height_min"
-                    : m.has("bed_height_max") ? "bed_height_max"
-                                              : "bed_height";
+    // blame the range when it is empty, else the height outside it
+    const char* k = !(p.bed_height_min < p.bed_height_max)
+                        ? (m.has("bed_height_min") ? "bed_height_min" : "bed_height_max")
+                        : "bed_height";
     fail(c, m.has(k) ? m.get(k) : m.node(), m.sub(k), os.str());
   }
 

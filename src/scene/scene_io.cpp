@@ -111,7 +111,9 @@ std::string num(double v) {
   return std::string(buf, end);
 }
 
-bool is_plain_scalar(const YAML::Node& n) { return n.IsScalar() && n.Tag() != "!"; }
+bool is_plain_scalar(const YAML::Node& n) {
+  return n.IsScalar() && n.Tag() != "!";
+}
 
 /// YAML 1.2 core-schema float: decimal/exponent notation, .inf, -.inf, .nan (any case form).
 bool parse_double(const YAML::Node& n, double& v) {
@@ -163,7 +165,9 @@ bool parse_bool(const YAML::Node& n, bool& v) {
 }
 
 using Pred = std::function<bool(double)>;
-bool any_finite(double v) { return std::isfinite(v); }
+bool any_finite(double v) {
+  return std::isfinite(v);
+}
 
 /// A number node checked against `ok` (always rejecting NaN/Inf unless allow_nan).
 double read_number(const Ctx& c, const YAML::Node& n, const std::string& path, const Pred& ok,
@@ -171,8 +175,7 @@ double read_number(const Ctx& c, const YAML::Node& n, const std::string& path, c
   double v = 0.0;
   if (!parse_double(n, v)) fail(c, n, path, "expected " + expected + ", got " + describe(n));
   if (allow_nan && std::isnan(v)) return v;
-  if (!std::isfinite(v) || !ok(v))
-    fail(c, n, path, "expected " + expected + ", got " + n.Scalar());
+  if (!std::isfinite(v) || !ok(v)) fail(c, n, path, "expected " + expected + ", got " + n.Scalar());
   return v;
 }
 
@@ -248,7 +251,8 @@ class MapReader {
     const YAML::Node n = get(key);
     int v = 0;
     const std::string expected = "an integer >= " + std::to_string(min) + unit;
-    if (!parse_int(n, v) || v < min) fail(c_, n, sub(key), "expected " + expected + ", got " + describe(n));
+    if (!parse_int(n, v) || v < min)
+      fail(c_, n, sub(key), "expected " + expected + ", got " + describe(n));
     return v;
   }
   bool boolean(const std::string& key, bool def) const {
@@ -334,18 +338,21 @@ Mat3 read_orientation(const Ctx& c, const MapReader& m, bool allow_axis, const M
     if ((allow_axis || std::string(k) != "axis") && m.has(k)) given.push_back(k);
   if (given.size() > 1)
     fail(c, m.get(given[1]), m.sub(given[1]),
-         "expected one orientation (" + std::string(allow_axis ? "rpy, quaternion, rotation or axis"
-                                                               : "rpy, quaternion or rotation") +
+         "expected one orientation (" +
+             std::string(allow_axis ? "rpy, quaternion, rotation or axis"
+                                    : "rpy, quaternion or rotation") +
              "), got both '" + given[0] + "' and '" + given[1] + "'");
   if (allow_axis && m.has("roll") && (given.empty() || given[0] != "axis"))
-    fail(c, m.get("roll"), m.sub("roll"), "expected 'roll' only together with 'axis', got it without");
+    fail(c, m.get("roll"), m.sub("roll"),
+         "expected 'roll' only together with 'axis', got it without");
   if (given.empty()) return def;
   const std::string& k = given[0];
   const YAML::Node n = m.get(k);
   if (k == "rpy") return rpy_rotation(read_vec3(c, n, m.sub(k), "[rad] (roll, pitch, yaw)"));
   if (k == "quaternion") {
     const VecX q = read_vector(c, n, m.sub(k), 4, "finite numbers (w, x, y, z)");
-    if (q.norm() < 1e-9) fail(c, n, m.sub(k), "expected a non-zero quaternion (w, x, y, z), got zero");
+    if (q.norm() < 1e-9)
+      fail(c, n, m.sub(k), "expected a non-zero quaternion (w, x, y, z), got zero");
     return Quat(q(0), q(1), q(2), q(3)).normalized().toRotationMatrix();
   }
   if (k == "axis") {
@@ -362,8 +369,10 @@ Mat3 read_orientation(const Ctx& c, const MapReader& m, bool allow_axis, const M
     R.row(static_cast<Eigen::Index>(i)) =
         read_vec3(c, n[i], index_path(m.sub(k), i), "(a rotation matrix row)").transpose();
   if (!is_rotation(R, 1e-6))
-    fail(c, n, m.sub(k), "expected a rotation matrix (orthonormal rows, det +1, to 1e-6), got a "
-                         "matrix with det " + num(R.determinant()));
+    fail(c, n, m.sub(k),
+         "expected a rotation matrix (orthonormal rows, det +1, to 1e-6), got a "
+         "matrix with det " +
+             num(R.determinant()));
   if (!is_rotation(R, 1e-12)) {
     // hand-typed rows (0.7071...): snap to the nearest rotation so downstream code sees one
     const Eigen::JacobiSVD<Mat3> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -388,9 +397,9 @@ Material read_material(const Ctx& c, const YAML::Node& n, const std::string& pat
   MapReader m(c, n, path, {"young_modulus", "poisson_ratio", "density"});
   Material out;
   out.young_modulus = m.number("young_modulus", def.young_modulus, kPositive, "a number > 0 Pa");
-  out.poisson_ratio = m.number("poisson_ratio", def.poisson_ratio,
-                               [](double v) { return v > -1.0 && v < 0.5; },
-                               "a number in (-1, 0.5) (Poisson's ratio)");
+  out.poisson_ratio = m.number(
+      "poisson_ratio", def.poisson_ratio, [](double v) { return v > -1.0 && v < 0.5; },
+      "a number in (-1, 0.5) (Poisson's ratio)");
   out.density = m.number("density", def.density, kNonNegative, "a number >= 0 kg/m^3");
   return out;
 }
@@ -400,8 +409,8 @@ RayleighDamping read_damping(const Ctx& c, const YAML::Node& n, const std::strin
   MapReader m(c, n, path, {"mass", "stiffness"});
   RayleighDamping d;
   d.mass = m.number("mass", def.mass, kNonNegative, "a number >= 0 1/s (Rayleigh mass factor)");
-  d.stiffness =
-      m.number("stiffness", def.stiffness, kNonNegative, "a number >= 0 s (Rayleigh stiffness factor)");
+  d.stiffness = m.number("stiffness", def.stiffness, kNonNegative,
+                         "a number >= 0 s (Rayleigh stiffness factor)");
   return d;
 }
 
@@ -438,9 +447,9 @@ RobotSpec read_robot(const Ctx& c, const YAML::Node& n) {
   VecX lo = chain.lower_limits(), hi = chain.upper_limits();
   for (const char* k : {"joint_lower", "joint_upper"}) {
     if (!m.has(k)) continue;
-    VecX v = read_vector(c, m.get(k), m.sub(k), nj,
-                         "numbers [rad] or .nan to keep the URDF limit (the chain has " + count + ")",
-                         true);
+    VecX v = read_vector(
+        c, m.get(k), m.sub(k), nj,
+        "numbers [rad] or .nan to keep the URDF limit (the chain has " + count + ")", true);
     VecX& eff = std::string(k) == "joint_lower" ? lo : hi;
     for (int i = 0; i < nj; ++i)
       if (!std::isnan(v(i))) eff(i) = v(i);
@@ -482,13 +491,17 @@ SoftPartSpec read_soft_part(const Ctx& c, const YAML::Node& n) {
     fail(c, m.get("mesh"), m.sub("mesh"),
          "expected no mesh (reserved: format 1 supports only the procedural cylinder), got " +
              describe(m.get("mesh")));
-  if (m.has("material")) s.material = read_material(c, m.get("material"), m.sub("material"), s.material);
+  if (m.has("material"))
+    s.material = read_material(c, m.get("material"), m.sub("material"), s.material);
   if (m.has("damping")) s.damping = read_damping(c, m.get("damping"), m.sub("damping"), s.damping);
   if (m.has("rotation")) {
     const std::string v = m.string("rotation", "polar");
-    if (v == "polar") s.rotation = RotationMethod::polar;
-    else if (v == "large") s.rotation = RotationMethod::large;
-    else fail(c, m.get("rotation"), m.sub("rotation"), "expected polar or large, got " + v);
+    if (v == "polar")
+      s.rotation = RotationMethod::polar;
+    else if (v == "large")
+      s.rotation = RotationMethod::large;
+    else
+      fail(c, m.get("rotation"), m.sub("rotation"), "expected polar or large, got " + v);
   }
   return s;
 }
@@ -505,15 +518,18 @@ ProbeSpec read_probe(const Ctx& c, const YAML::Node& n) {
   p.tip = m.vec3("tip", p.tip, "[m] in the probe frame");
   p.needle_origin = m.vec3("needle_origin", p.needle_origin, "[m] in the probe frame");
   if (m.has("needle_direction")) {
-    const Vec3 d = m.vec3("needle_direction", p.needle_direction, "(a direction in the probe frame)");
+    const Vec3 d =
+        m.vec3("needle_direction", p.needle_direction, "(a direction in the probe frame)");
     const double len = d.norm();
     if (len < 1e-12)
       fail(c, m.get("needle_direction"), m.sub("needle_direction"),
            "expected a non-zero direction, got [0, 0, 0]");
     // normalize only when needed, so a written (already unit) direction reads back unchanged
-    p.needle_direction = std::abs(len - 1.0) > 4 * std::numeric_limits<double>::epsilon() ? Vec3(d / len) : d;
+    p.needle_direction =
+        std::abs(len - 1.0) > 4 * std::numeric_limits<double>::epsilon() ? Vec3(d / len) : d;
   }
-  p.needle_max_depth = m.number("needle_max_depth", p.needle_max_depth, kPositive, "a number > 0 m");
+  p.needle_max_depth =
+      m.number("needle_max_depth", p.needle_max_depth, kPositive, "a number > 0 m");
   p.collision_samples = m.integer("collision_samples", p.collision_samples, 2, " (points)");
   return p;
 }
@@ -528,10 +544,10 @@ std::string fmt_vec(const Vec3& v) {
 }
 
 PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
-  MapReader m(c, n, "patient",
-              {"grid_min", "grid_max", "grid_nodes", "tissue", "damping", "fixed_sides",
-               "spring_stiffness", "organs", "bed_height", "bed_height_min", "bed_height_max",
-               "prostate_voxel_size"});
+  MapReader m(
+      c, n, "patient",
+      {"grid_min", "grid_max", "grid_nodes", "tissue", "damping", "fixed_sides", "spring_stiffness",
+       "organs", "bed_height", "bed_height_min", "bed_height_max", "prostate_voxel_size"});
   PatientSpec p;
   p.grid_min = m.vec3("grid_min", p.grid_min, "[m] in the patient frame");
   p.grid_max = m.vec3("grid_max", p.grid_max, "[m] in the patient frame");
@@ -543,10 +559,12 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
   if (m.has("grid_nodes")) {
     const YAML::Node g = m.get("grid_nodes");
     if (!g.IsSequence() || g.size() != 3)
-      fail(c, g, m.sub("grid_nodes"), "expected 3 integers >= 2 (nodes along x, y, z), got " + describe(g));
+      fail(c, g, m.sub("grid_nodes"),
+           "expected 3 integers >= 2 (nodes along x, y, z), got " + describe(g));
     for (std::size_t i = 0; i < 3; ++i)
       if (!parse_int(g[i], p.grid_nodes[i]) || p.grid_nodes[i] < 2)
-        fail(c, g[i], index_path(m.sub("grid_nodes"), i), "expected an integer >= 2, got " + describe(g[i]));
+        fail(c, g[i], index_path(m.sub("grid_nodes"), i),
+             "expected an integer >= 2, got " + describe(g[i]));
   }
   if (m.has("tissue")) p.tissue = read_material(c, m.get("tissue"), m.sub("tissue"), p.tissue);
   if (m.has("damping")) p.damping = read_damping(c, m.get("damping"), m.sub("damping"), p.damping);
@@ -555,25 +573,31 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
     const std::string allowed = "x_min, x_max, y_min, y_max, z_min, z_max";
     const std::set<std::string> faces{"x_min", "x_max", "y_min", "y_max", "z_min", "z_max"};
     if (!s.IsSequence() || s.size() == 0)
-      fail(c, s, m.sub("fixed_sides"), "expected a non-empty list of faces (" + allowed + "), got " + describe(s));
+      fail(c, s, m.sub("fixed_sides"),
+           "expected a non-empty list of faces (" + allowed + "), got " + describe(s));
     p.fixed_sides.clear();
     for (std::size_t i = 0; i < s.size(); ++i) {
       const std::string f = s[i].IsScalar() ? s[i].Scalar() : "";
       if (!faces.count(f))
-        fail(c, s[i], index_path(m.sub("fixed_sides"), i), "expected one of " + allowed + ", got " + describe(s[i]));
+        fail(c, s[i], index_path(m.sub("fixed_sides"), i),
+             "expected one of " + allowed + ", got " + describe(s[i]));
       if (std::find(p.fixed_sides.begin(), p.fixed_sides.end(), f) != p.fixed_sides.end())
-        fail(c, s[i], index_path(m.sub("fixed_sides"), i), "expected each face once, got " + f + " twice");
+        fail(c, s[i], index_path(m.sub("fixed_sides"), i),
+             "expected each face once, got " + f + " twice");
       p.fixed_sides.push_back(f);
     }
   }
-  p.spring_stiffness = m.number("spring_stiffness", p.spring_stiffness, kPositive, "a number > 0 N/m");
+  p.spring_stiffness =
+      m.number("spring_stiffness", p.spring_stiffness, kPositive, "a number > 0 N/m");
   p.prostate_voxel_size =
       m.number("prostate_voxel_size", p.prostate_voxel_size, kPositive, "a number > 0 m");
 
   // bed
   p.bed_height = m.number("bed_height", p.bed_height, any_finite, "a finite number [m]");
-  p.bed_height_min = m.number("bed_height_min", p.bed_height_min, any_finite, "a finite number [m]");
-  p.bed_height_max = m.number("bed_height_max", p.bed_height_max, any_finite, "a finite number [m]");
+  p.bed_height_min =
+      m.number("bed_height_min", p.bed_height_min, any_finite, "a finite number [m]");
+  p.bed_height_max =
+      m.number("bed_height_max", p.bed_height_max, any_finite, "a finite number [m]");
   if (!(p.bed_height_min < p.bed_height_max) || p.bed_height < p.bed_height_min ||
       p.bed_height > p.bed_height_max) {
     std::ostringstream os;
@@ -589,7 +613,8 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
   // organs
   const YAML::Node organs = m.required("organs", "a list of organs (at least the rectum)");
   if (!organs.IsSequence() || organs.size() == 0)
-    fail(c, organs, m.sub("organs"), "expected a non-empty list of organs, got " + describe(organs));
+    fail(c, organs, m.sub("organs"),
+         "expected a non-empty list of organs, got " + describe(organs));
   for (std::size_t i = 0; i < organs.size(); ++i) {
     const std::string op = index_path(m.sub("organs"), i);
     MapReader om(c, organs[i], op, {"name", "role", "mesh", "material"});
@@ -597,8 +622,10 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
     o.name = om.read_string(om.required("name", "an organ name"), om.sub("name"));
     for (const OrganSpec& prev : p.organs)
       if (prev.name == o.name)
-        fail(c, om.get("name"), om.sub("name"), "expected a unique organ name, got '" + o.name + "' twice");
-    o.role = om.read_string(om.required("role", "rectum, prostate, bone, bladder or other"), om.sub("role"));
+        fail(c, om.get("name"), om.sub("name"),
+             "expected a unique organ name, got '" + o.name + "' twice");
+    o.role = om.read_string(om.required("role", "rectum, prostate, bone, bladder or other"),
+                            om.sub("role"));
     if (o.role != "rectum" && o.role != "prostate" && o.role != "bone" && o.role != "bladder" &&
         o.role != "other")
       fail(c, om.get("role"), om.sub("role"),
@@ -638,7 +665,8 @@ void read_target_list(const Ctx& c, const YAML::Node& list, const std::string& p
     t.name = m.read_string(m.required("name", "a target name"), m.sub("name"));
     for (const TargetSpec& prev : out)
       if (prev.name == t.name)
-        fail(c, m.get("name"), m.sub("name"), "expected a unique target name, got '" + t.name + "' twice");
+        fail(c, m.get("name"), m.sub("name"),
+             "expected a unique target name, got '" + t.name + "' twice");
     t.center_P = read_vec3(c, m.required("center", "the target centre [m] in the patient frame"),
                            m.sub("center"), "[m] in the patient frame");
     if (!inside_box(t.center_P, patient.grid_min, patient.grid_max))
@@ -665,23 +693,27 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
     const std::string wp = index_path(m.sub("insertion_waypoints"), i);
     MapReader w(c, wps[i], wp, {"position", "rpy", "quaternion", "rotation", "axis", "roll"});
     WaypointSpec s;
-    s.X_PT.translation() = read_vec3(c, w.required("position", "the tip position [m] in the patient frame"),
-                                     w.sub("position"), "[m] in the patient frame");
+    s.X_PT.translation() =
+        read_vec3(c, w.required("position", "the tip position [m] in the patient frame"),
+                  w.sub("position"), "[m] in the patient frame");
     s.X_PT.linear() = read_orientation(c, w, true, axis_rotation(Vec3::UnitX(), 0.0));
     if (i > 0 && !inside_box(s.X_PT.translation(), patient.grid_min, patient.grid_max))
       fail(c, w.get("position"), w.sub("position"),
            "expected a point inside the patient grid " + fmt_vec(patient.grid_min) + " .. " +
-               fmt_vec(patient.grid_max) + " (only the first, approach waypoint may lie outside), got " +
+               fmt_vec(patient.grid_max) +
+               " (only the first, approach waypoint may lie outside), got " +
                fmt_vec(s.X_PT.translation()));
     p.insertion_waypoints.push_back(s);
   }
   p.waypoint_step = m.number("waypoint_step", p.waypoint_step, kPositive, "a number > 0 m/frame");
   p.waypoint_step_angle =
       m.number("waypoint_step_angle", p.waypoint_step_angle, kPositive, "a number > 0 rad/frame");
-  p.insertion_tolerance = m.number("insertion_tolerance", p.insertion_tolerance, kPositive, "a number > 0 m");
+  p.insertion_tolerance =
+      m.number("insertion_tolerance", p.insertion_tolerance, kPositive, "a number > 0 m");
   p.insertion_tolerance_angle = m.number("insertion_tolerance_angle", p.insertion_tolerance_angle,
                                          kPositive, "a number > 0 rad");
-  p.alignment_tolerance = m.number("alignment_tolerance", p.alignment_tolerance, kPositive, "a number > 0 m");
+  p.alignment_tolerance =
+      m.number("alignment_tolerance", p.alignment_tolerance, kPositive, "a number > 0 m");
   p.insertion_frame_cap = m.integer("insertion_frame_cap", p.insertion_frame_cap, 1, " (frames)");
   p.alignment_frame_cap = m.integer("alignment_frame_cap", p.alignment_frame_cap, 1, " (frames)");
   p.epsilon = m.number("epsilon", p.epsilon, kNonNegative, "a number >= 0 (energy weight)");
@@ -689,12 +721,14 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   p.force_max = m.number("force_max", p.force_max, kPositive, "a number > 0 N");
   if (m.has("force_min")) {
     const double fmax = p.force_max;
-    p.force_min = m.number("force_min", 0.0, [fmax](double v) { return v >= 0 && v < fmax; },
-                           "a number in [0, force_max = " + num(fmax) + ") N");
+    p.force_min = m.number(
+        "force_min", 0.0, [fmax](double v) { return v >= 0 && v < fmax; },
+        "a number in [0, force_max = " + num(fmax) + ") N");
   }
   p.bed_search = m.boolean("bed_search", p.bed_search);
   p.bed_search_evaluations = m.integer("bed_search_evaluations", p.bed_search_evaluations, 1, "");
-  p.rest_velocity_tol = m.number("rest_velocity_tol", p.rest_velocity_tol, kPositive, "a number > 0 rad/s");
+  p.rest_velocity_tol =
+      m.number("rest_velocity_tol", p.rest_velocity_tol, kPositive, "a number > 0 rad/s");
   return p;
 }
 
@@ -706,7 +740,8 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
   SceneSpec s;
   const YAML::Node fmt = m.required("format", "format: 1");
   if (!parse_int(fmt, s.format) || s.format != kSceneFormat)
-    fail(c, fmt, "format", "expected 1 (the only scene format this hyplan reads), got " + describe(fmt));
+    fail(c, fmt, "format",
+         "expected 1 (the only scene format this hyplan reads), got " + describe(fmt));
   s.base_dir = c.base_dir.string();
   s.time_step = m.number("time_step", s.time_step, kPositive, "a number > 0 s");
   s.gravity = m.vec3("gravity", s.gravity, "[m/s^2]");
@@ -717,32 +752,39 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
 
   // targets: inline or from a targets file (the phantom generator's targets.json)
   if (m.has("targets") == m.has("targets_file"))
-    fail(c, m.has("targets") ? m.get("targets_file") : root,
-         m.has("targets") ? "targets_file" : "targets",
-         m.has("targets") ? "expected either targets or targets_file, got both"
-                          : "expected a list of targets or a targets_file, got nothing (required field missing)");
+    fail(
+        c, m.has("targets") ? m.get("targets_file") : root,
+        m.has("targets") ? "targets_file" : "targets",
+        m.has("targets")
+            ? "expected either targets or targets_file, got both"
+            : "expected a list of targets or a targets_file, got nothing (required field missing)");
   if (m.has("targets")) {
     read_target_list(c, m.get("targets"), "targets", s.patient, s.targets);
   } else {
-    const std::string tf = m.file(m.get("targets_file"), "targets_file", "a targets file (JSON or YAML)");
+    const std::string tf =
+        m.file(m.get("targets_file"), "targets_file", "a targets file (JSON or YAML)");
     const YAML::Node tf_node = m.get("targets_file");
-    Ctx tc{tf, fs::path(tf).parent_path(), {},
+    Ctx tc{tf,
+           fs::path(tf).parent_path(),
+           {},
            " (in the targets_file named at " + c.file +
-               (tf_node.Mark().line >= 0 ? ":" + std::to_string(tf_node.Mark().line + 1) : "") + ")"};
+               (tf_node.Mark().line >= 0 ? ":" + std::to_string(tf_node.Mark().line + 1) : "") +
+               ")"};
     YAML::Node troot;
     try {
       troot = YAML::LoadFile(tf);
     } catch (const YAML::Exception& e) {
-      fail(tc, YAML::Node(), "", "expected JSON or YAML, got a syntax error at line " +
-                                     std::to_string(e.mark.line + 1) + ": " + e.msg);
+      fail(tc, YAML::Node(), "",
+           "expected JSON or YAML, got a syntax error at line " + std::to_string(e.mark.line + 1) +
+               ": " + e.msg);
     }
     // other top-level keys (units, provenance, ...) are the generator's business
     if (!troot.IsMap() || !troot["targets"])
       fail(tc, troot, "targets", "expected a map with a 'targets' list, got " + describe(troot));
     read_target_list(tc, troot["targets"], "targets", s.patient, s.targets);
   }
-  s.planning = read_planning(c, m.required("planning", "the planning section (insertion_waypoints, ...)"),
-                             s.patient);
+  s.planning = read_planning(
+      c, m.required("planning", "the planning section (insertion_waypoints, ...)"), s.patient);
   return s;
 }
 
@@ -752,18 +794,21 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
 void apply_override(Ctx& c, YAML::Node& root, const std::string& text) {
   const std::size_t eq = text.find('=');
   if (eq == std::string::npos || eq == 0 || eq + 1 == text.size())
-    throw InputError(c.file + ": --set " + text + ": expected path=value (e.g. soft_part.material.young_modulus=18e6)");
+    throw InputError(c.file + ": --set " + text +
+                     ": expected path=value (e.g. soft_part.material.young_modulus=18e6)");
   const std::string dotted = text.substr(0, eq), value_text = text.substr(eq + 1);
   YAML::Node value;
   try {
     value = YAML::Load(value_text);
   } catch (const YAML::Exception& e) {
-    throw InputError(c.file + ": --set " + text + ": expected a YAML value, got a syntax error: " + e.msg);
+    throw InputError(c.file + ": --set " + text +
+                     ": expected a YAML value, got a syntax error: " + e.msg);
   }
   std::vector<std::string> parts;
   for (std::size_t start = 0;;) {
     const std::size_t dot = dotted.find('.', start);
-    parts.push_back(dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
+    parts.push_back(
+        dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
     if (dot == std::string::npos) break;
     start = dot + 1;
   }
@@ -778,8 +823,9 @@ void apply_override(Ctx& c, YAML::Node& root, const std::string& text) {
       std::size_t idx = 0;
       const auto [end, ec] = std::from_chars(part.data(), part.data() + part.size(), idx);
       if (ec != std::errc() || end != part.data() + part.size() || idx >= cur.size())
-        throw InputError(c.file + ": --set " + text + ": " + display + ": expected an index in [0, " +
-                         std::to_string(cur.size()) + "), got '" + part + "'");
+        throw InputError(c.file + ": --set " + text + ": " + display +
+                         ": expected an index in [0, " + std::to_string(cur.size()) + "), got '" +
+                         part + "'");
       display = index_path(display, idx);
       if (last) {
         cur[idx] = value;
@@ -800,8 +846,8 @@ void apply_override(Ctx& c, YAML::Node& root, const std::string& text) {
         cur.reset(next);
       }
     } else {
-      throw InputError(c.file + ": --set " + text + ": " + display + " is a value (" + describe(cur) +
-                       "), it has no field '" + part + "'");
+      throw InputError(c.file + ": --set " + text + ": " + display + " is a value (" +
+                       describe(cur) + "), it has no field '" + part + "'");
     }
   }
   c.overrides[display] = text;
@@ -809,7 +855,8 @@ void apply_override(Ctx& c, YAML::Node& root, const std::string& text) {
 
 SceneSpec parse_root(Ctx& c, YAML::Node root, const std::vector<std::string>& overrides) {
   if (!root.IsDefined() || root.IsNull())
-    throw InputError(c.file + ":1: <top level>: expected a map of scene sections (format: 1, "
+    throw InputError(c.file +
+                     ":1: <top level>: expected a map of scene sections (format: 1, "
                      "robot, patient, ...), got an empty document");
   for (const std::string& o : overrides) {
     if (!root.IsMap()) break;  // read_scene reports it
@@ -818,12 +865,14 @@ SceneSpec parse_root(Ctx& c, YAML::Node root, const std::vector<std::string>& ov
   return read_scene(c, root);
 }
 
-SceneSpec parse_with_ctx(Ctx& c, const std::string& text, const std::vector<std::string>& overrides) {
+SceneSpec parse_with_ctx(Ctx& c, const std::string& text,
+                         const std::vector<std::string>& overrides) {
   YAML::Node root;
   try {
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw InputError(c.file + ":" + std::to_string(e.mark.line + 1) + ": expected YAML, got a syntax error: " + e.msg);
+    throw InputError(c.file + ":" + std::to_string(e.mark.line + 1) +
+                     ": expected YAML, got a syntax error: " + e.msg);
   }
   return parse_root(c, root, overrides);
 }
@@ -850,7 +899,8 @@ std::string rotation_rows(const Mat3& R) {
          list(Vec3(R.row(2).transpose())) + "]";
 }
 std::string pose(const SE3& X) {
-  return "{position: " + list(Vec3(X.translation())) + ", rotation: " + rotation_rows(X.linear()) + "}";
+  return "{position: " + list(Vec3(X.translation())) + ", rotation: " + rotation_rows(X.linear()) +
+         "}";
 }
 std::string material(const Material& m) {
   return "{young_modulus: " + num(m.young_modulus) + ", poisson_ratio: " + num(m.poisson_ratio) +
@@ -865,7 +915,9 @@ std::string damping(const RayleighDamping& d) {
 SceneSpec parse_scene(const std::string& yaml_text, const std::string& source_path,
                       const std::vector<std::string>& overrides) {
   Ctx c{source_path.empty() ? "<string>" : source_path,
-        source_path.empty() ? fs::current_path() : fs::absolute(source_path).parent_path(), {}, ""};
+        source_path.empty() ? fs::current_path() : fs::absolute(source_path).parent_path(),
+        {},
+        ""};
   SceneSpec s = parse_with_ctx(c, yaml_text, overrides);
   s.source_path = source_path;
   return s;
@@ -874,7 +926,7 @@ SceneSpec parse_scene(const std::string& yaml_text, const std::string& source_pa
 SceneSpec load_scene(const std::string& path, const std::vector<std::string>& overrides) {
   std::ifstream in(path, std::ios::binary);
   HYPLAN_THROW_UNLESS(in.good(), path << ": expected a readable scene file, got a path that "
-                                          "cannot be opened");
+                                         "cannot be opened");
   std::ostringstream text;
   text << in.rdbuf();
   return parse_scene(text.str(), path, overrides);
@@ -900,7 +952,8 @@ std::string scene_to_yaml(const SceneSpec& s) {
   const SoftPartSpec& sp = s.soft_part;
   o << "soft_part:\n"
     << "  cylinder: {radius: " << num(sp.cylinder.radius) << ", length: " << num(sp.cylinder.length)
-    << ", layers: " << sp.cylinder.layers << ", nodes_per_layer: " << sp.cylinder.nodes_per_layer << "}\n"
+    << ", layers: " << sp.cylinder.layers << ", nodes_per_layer: " << sp.cylinder.nodes_per_layer
+    << "}\n"
     << "  material: " << material(sp.material) << "\n"
     << "  damping: " << damping(sp.damping) << "\n"
     << "  rotation: " << to_string(sp.rotation) << "\n";
@@ -919,7 +972,8 @@ std::string scene_to_yaml(const SceneSpec& s) {
   o << "patient:\n"
     << "  grid_min: " << list(pa.grid_min) << "\n"
     << "  grid_max: " << list(pa.grid_max) << "\n"
-    << "  grid_nodes: [" << pa.grid_nodes[0] << ", " << pa.grid_nodes[1] << ", " << pa.grid_nodes[2] << "]\n"
+    << "  grid_nodes: [" << pa.grid_nodes[0] << ", " << pa.grid_nodes[1] << ", " << pa.grid_nodes[2]
+    << "]\n"
     << "  tissue: " << material(pa.tissue) << "\n"
     << "  damping: " << damping(pa.damping) << "\n"
     << "  fixed_sides: [";
@@ -932,7 +986,8 @@ std::string scene_to_yaml(const SceneSpec& s) {
     << "  prostate_voxel_size: " << num(pa.prostate_voxel_size) << "\n"
     << "  organs:\n";
   for (const OrganSpec& og : pa.organs) {
-    o << "    - {name: " << quoted(og.name) << ", role: " << og.role << ", mesh: " << quoted(og.mesh);
+    o << "    - {name: " << quoted(og.name) << ", role: " << og.role
+      << ", mesh: " << quoted(og.mesh);
     if (og.material) o << ", material: " << material(*og.material);
     o << "}\n";
   }
@@ -978,10 +1033,9 @@ std::string scene_summary(const SceneSpec& s) {
     << num(s.probe.mass) << " kg, needle depth " << num(s.probe.needle_max_depth) << " m\n";
   const auto& g = s.patient.grid_nodes;
   o << "  patient grid: " << g[0] << "x" << g[1] << "x" << g[2] << " = " << g[0] * g[1] * g[2]
-    << " nodes, " << list(s.patient.grid_min) << " .. " << list(s.patient.grid_max)
-    << " m, E " << num(s.patient.tissue.young_modulus) << " Pa; bed "
-    << num(s.patient.bed_height) << " m in [" << num(s.patient.bed_height_min) << ", "
-    << num(s.patient.bed_height_max) << "]\n";
+    << " nodes, " << list(s.patient.grid_min) << " .. " << list(s.patient.grid_max) << " m, E "
+    << num(s.patient.tissue.young_modulus) << " Pa; bed " << num(s.patient.bed_height) << " m in ["
+    << num(s.patient.bed_height_min) << ", " << num(s.patient.bed_height_max) << "]\n";
   o << "  organs (" << s.patient.organs.size() << "):";
   for (const OrganSpec& og : s.patient.organs) o << " " << og.name << " [" << og.role << "]";
   o << "\n  targets (" << s.targets.size() << "):";

@@ -58,8 +58,12 @@ int run_cli(const std::string& args) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-std::string full_path() { return (kScenes / "full.yaml").string(); }
-std::string minimal_path() { return (kScenes / "minimal.yaml").string(); }
+std::string full_path() {
+  return (kScenes / "full.yaml").string();
+}
+std::string minimal_path() {
+  return (kScenes / "minimal.yaml").string();
+}
 
 void expect_same_pose(const SE3& a, const SE3& b) {
   EXPECT_EQ(a.matrix(), b.matrix());
@@ -163,8 +167,8 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
 /// A scratch directory laid out like the repository (robots/, scenes/, meshes/) with the test
 /// fixtures standing in for the phantom's meshes and targets.
 fs::path make_default_layout(const std::string& name) {
-  const fs::path root = fs::temp_directory_path() / ("hyplan_scene_" + name + "_" +
-                                                     std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("hyplan_scene_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(root);
   fs::create_directories(root / "robots");
   fs::create_directories(root / "scenes");
@@ -172,7 +176,8 @@ fs::path make_default_layout(const std::string& name) {
   fs::copy_file(fs::path(HYPLAN_SOURCE_DIR) / "data/robots/arm5.urdf", root / "robots/arm5.urdf");
   fs::copy_file(fs::path(HYPLAN_SOURCE_DIR) / "data/scenes/prostate_biopsy.yaml",
                 root / "scenes/prostate_biopsy.yaml");
-  for (const char* f : {"rectum.stl", "prostate.stl", "bladder.stl", "pubic_bone.stl", "targets.json"})
+  for (const char* f :
+       {"rectum.stl", "prostate.stl", "bladder.stl", "pubic_bone.stl", "targets.json"})
     fs::copy_file(kScenes / "meshes" / f, root / "meshes" / f);
   return root;
 }
@@ -195,17 +200,17 @@ TEST(SceneBadCorpus, EachFileGivesItsMessageWithFileLineAndField) {
     const std::string expect = first_line(f).substr(std::string("# expect: ").size());
     const std::string msg = load_error(f.string());
     ASSERT_FALSE(msg.empty()) << "loaded without error";
-    EXPECT_NE(msg.find(expect), std::string::npos) << "message: " << msg << "\nexpected: " << expect;
+    EXPECT_NE(msg.find(expect), std::string::npos)
+        << "message: " << msg << "\nexpected: " << expect;
     const std::string name = f.filename().string();
-    EXPECT_TRUE(std::regex_search(msg, std::regex(std::regex_replace(
-                                           name, std::regex(R"([.])"), R"(\.)") + ":[0-9]+")))
+    EXPECT_TRUE(std::regex_search(
+        msg, std::regex(std::regex_replace(name, std::regex(R"([.])"), R"(\.)") + ":[0-9]+")))
         << "no file:line in: " << msg;
   }
 }
 
 TEST(SceneBadCorpus, CliCheckExitsWithTwoOnEachFile) {
-  for (const fs::path& f : bad_scenes())
-    EXPECT_EQ(run_cli("check \"" + f.string() + "\""), 2) << f;
+  for (const fs::path& f : bad_scenes()) EXPECT_EQ(run_cli("check \"" + f.string() + "\""), 2) << f;
 }
 
 // ------------------------------------------------------------------------------------------
@@ -219,7 +224,8 @@ TEST(SceneLoad, FullSceneReadsEveryField) {
   EXPECT_EQ(s.time_step, 0.005);
   EXPECT_EQ(s.gravity, Vec3(0, 0, -9.8));
   // robot
-  EXPECT_EQ(s.robot.urdf, (fs::path(HYPLAN_SOURCE_DIR) / "data/robots/arm5.urdf").lexically_normal().string());
+  EXPECT_EQ(s.robot.urdf,
+            (fs::path(HYPLAN_SOURCE_DIR) / "data/robots/arm5.urdf").lexically_normal().string());
   EXPECT_TRUE(fs::path(s.robot.urdf).is_absolute());
   EXPECT_EQ(s.robot.initial_joints.size(), 5);
   EXPECT_EQ(s.robot.initial_joints(2), 0.3);
@@ -358,11 +364,10 @@ TEST(SceneLoad, MissingSceneFileIsBadInput) {
 // --set overrides
 
 TEST(SceneOverrides, ReplaceCreateAndIndex) {
-  const SceneSpec s = load_scene(full_path(), {"soft_part.material.young_modulus=0.08e6",
-                                               "targets.1.radius=0.003",
-                                               "planning.force_max=3",
-                                               "patient.grid_nodes=[4, 4, 3]",
-                                               "robot.joint_upper.1=.nan"});
+  const SceneSpec s =
+      load_scene(full_path(), {"soft_part.material.young_modulus=0.08e6", "targets.1.radius=0.003",
+                               "planning.force_max=3", "patient.grid_nodes=[4, 4, 3]",
+                               "robot.joint_upper.1=.nan"});
   EXPECT_EQ(s.soft_part.material.young_modulus, 0.08e6);
   EXPECT_EQ(s.targets[1].radius, 0.003);
   EXPECT_EQ(s.planning.force_max, 3.0);
@@ -403,7 +408,8 @@ TEST(SceneOverrides, ErrorsNameTheOverride) {
 }
 
 TEST(SceneOverrides, CliAppliesThemAndRejectsBadOnes) {
-  EXPECT_EQ(run_cli("check \"" + full_path() + "\" --set planning.force_max=4 --set time_step=0.02"), 0);
+  EXPECT_EQ(
+      run_cli("check \"" + full_path() + "\" --set planning.force_max=4 --set time_step=0.02"), 0);
   EXPECT_EQ(run_cli("check \"" + full_path() + "\" --set planning.force_mx=4"), 2);
   EXPECT_EQ(run_cli("check \"" + full_path() + "\" --set soft_part.material.poisson_ratio=0.5"), 2);
 }
@@ -423,17 +429,20 @@ TEST(SceneWriter, RoundTripIsExact) {
 }
 
 TEST(SceneWriter, RoundTripOfHandTypedRotationsAndOverrides) {
-  const SceneSpec s = load_scene(
-      full_path(), {"robot.base_pose={position: [-0.9, 0, -0.5], quaternion: [0.9, 0.1, 0.2, 0.3]}",
-                    "planning.insertion_waypoints.1={position: [-0.06, 0, 0], axis: [1, 0.1, 0.05]}",
-                    "robot.cylinder_pose={rotation: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}"});
+  const SceneSpec s =
+      load_scene(full_path(),
+                 {"robot.base_pose={position: [-0.9, 0, -0.5], quaternion: [0.9, 0.1, 0.2, 0.3]}",
+                  "planning.insertion_waypoints.1={position: [-0.06, 0, 0], axis: [1, 0.1, 0.05]}",
+                  "robot.cylinder_pose={rotation: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}"});
   EXPECT_TRUE(is_rotation(s.robot.X_WB.linear()));
   EXPECT_EQ(Vec3(s.robot.X_EC.linear().col(0)), Vec3(0, 1, 0));
   // the same field twice in one pose is an error, not a silent pick
-  EXPECT_NE(load_error(full_path(), {"robot.cylinder_pose.rotation=[[0, -1, 0], [1, 0, 0], [0, 0, 1]]"})
-                .find("got both 'quaternion' and 'rotation'"),
-            std::string::npos);
-  const SceneSpec s2 = parse_scene(scene_to_yaml(s), (fs::temp_directory_path() / "echo.yaml").string());
+  EXPECT_NE(
+      load_error(full_path(), {"robot.cylinder_pose.rotation=[[0, -1, 0], [1, 0, 0], [0, 0, 1]]"})
+          .find("got both 'quaternion' and 'rotation'"),
+      std::string::npos);
+  const SceneSpec s2 =
+      parse_scene(scene_to_yaml(s), (fs::temp_directory_path() / "echo.yaml").string());
   expect_same(s, s2);
   const Vec3 axis = s.planning.insertion_waypoints[1].X_PT.linear().col(2);
   EXPECT_TRUE(axis.isApprox(Vec3(1, 0.1, 0.05).normalized(), 1e-15));
@@ -458,7 +467,8 @@ TEST(DefaultScene, PaperSettingAndRobotPlacement) {
 
   // at the initial joints the (undeformed) probe points along +x, its tip outside the patient
   // 2 cm before the first waypoint (the geometry documented in the scene file)
-  const auto chain = kinematics::load_serial_chain(s.robot.urdf, s.robot.base_link, s.robot.tip_link);
+  const auto chain =
+      kinematics::load_serial_chain(s.robot.urdf, s.robot.base_link, s.robot.tip_link);
   kinematics::ChainData data(chain);
   kinematics::forward_kinematics(chain, s.robot.initial_joints, data);
   SE3 X_CM = SE3::Identity();
@@ -483,4 +493,56 @@ TEST(DefaultScene, ShippedFileWithThePhantomOutputs) {
   const SceneSpec s = load_scene(scene.string());
   EXPECT_EQ(s.targets.size(), 4u);
   EXPECT_EQ(run_cli("check \"" + scene.string() + "\""), 0);
+}
+
+// ------------------------------------------------------------------------------------------
+// robustness: mangled text gives InputError (with the file name) or a valid scene, nothing else
+
+#ifndef HYPLAN_SCENE_FUZZ_TRIALS
+#define HYPLAN_SCENE_FUZZ_TRIALS 400
+#endif
+TEST(SceneFuzz, MangledTextOnlyEverThrowsInputError) {
+  const int kFuzzTrials = HYPLAN_SCENE_FUZZ_TRIALS;
+  std::ifstream in(full_path());
+  std::stringstream buf;
+  buf << in.rdbuf();
+  const std::string text = buf.str();
+  const std::string alphabet = "{}[]:,-#&*!|>'\"%@` \n\t.0123456789eanfx";
+  std::uint64_t state = 0x9e3779b97f4a7c15ULL;
+  auto next = [&state] {  // splitmix64: deterministic across platforms
+    std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  int errors = 0, loaded = 0;
+  for (int trial = 0; trial < kFuzzTrials; ++trial) {
+    std::string t = text;
+    const int edits = 1 + static_cast<int>(next() % 4);
+    for (int e = 0; e < edits; ++e) {
+      const std::size_t pos = next() % t.size();
+      switch (next() % 3) {
+        case 0:
+          t.erase(pos, 1 + next() % 8);
+          break;
+        case 1:
+          t.insert(pos, 1, alphabet[next() % alphabet.size()]);
+          break;
+        default:
+          t[pos] = alphabet[next() % alphabet.size()];
+          break;
+      }
+    }
+    try {
+      parse_scene(t, full_path());
+      ++loaded;
+    } catch (const InputError& e) {
+      ++errors;
+      EXPECT_NE(std::string(e.what()).find("full.yaml"), std::string::npos) << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "trial " << trial << ": not an InputError: " << e.what() << "\n" << t;
+    }
+  }
+  EXPECT_GT(errors, 100);
+  EXPECT_GT(loaded, 0);
 }

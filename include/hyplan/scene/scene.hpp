@@ -33,10 +33,10 @@ inline constexpr int kSceneFormat = 1;
 
 /// The rigid arm.
 struct RobotSpec {
-  std::string urdf;                  ///< absolute path of the URDF file (resolved, exists)
+  std::string urdf;                     ///< absolute path of the URDF file (resolved, exists)
   std::string base_link = "base_link";  ///< chain base B (URDF link name)
-  std::string tip_link = "tool0";    ///< chain tip E (URDF link name)
-  SE3 X_WB = SE3::Identity();        ///< base pose in the world
+  std::string tip_link = "tool0";       ///< chain tip E (URDF link name)
+  SE3 X_WB = SE3::Identity();           ///< base pose in the world
   /// Initial joint angles, chain order [rad] (m for prismatic joints); one per moving joint of
   /// the chain base_link → tip_link, inside the (overridden) limits. Empty in the YAML = all zero
   /// (filled with zeros by load_scene, so after loading its size is the joint count).
@@ -45,8 +45,8 @@ struct RobotSpec {
   /// per joint; NaN (`.nan` in YAML) keeps that joint's URDF limit. lower < upper where both given.
   VecX joint_lower;
   VecX joint_upper;
-  double max_joint_step = 0.01;      ///< per-frame joint step limit |Δq| [rad/frame], > 0
-  SE3 X_EC = SE3::Identity();        ///< the soft cylinder's pose in the tip link frame E
+  double max_joint_step = 0.01;  ///< per-frame joint step limit |Δq| [rad/frame], > 0
+  SE3 X_EC = SE3::Identity();    ///< the soft cylinder's pose in the tip link frame E
 };
 
 /// The soft silicone cylinder between the arm and the probe.
@@ -59,7 +59,7 @@ struct SoftPartSpec {
   /// "" is accepted by format 1 for now (a non-empty value is rejected as not yet supported).
   std::string mesh;
   Material material{0.8e6, 0.45, 1100.0};  ///< E [Pa] > 0, ν ∈ (−1, 0.5), ρ [kg/m³] ≥ 0
-  RayleighDamping damping{0.1, 0.01};     ///< α [1/s] ≥ 0, β [s] ≥ 0
+  RayleighDamping damping{0.1, 0.01};      ///< α [1/s] ≥ 0, β [s] ≥ 0
   RotationMethod rotation = RotationMethod::polar;  ///< element rotation (YAML: polar | large)
 };
 
@@ -92,8 +92,8 @@ struct OrganSpec {
 
 /// The deformable patient model (paper §III).
 struct PatientSpec {
-  Vec3 grid_min{-0.08, -0.08, -0.06};  ///< grid box corner in P [m]
-  Vec3 grid_max{0.12, 0.08, 0.12};     ///< opposite corner, > grid_min component-wise
+  Vec3 grid_min{-0.08, -0.08, -0.06};      ///< grid box corner in P [m]
+  Vec3 grid_max{0.12, 0.08, 0.12};         ///< opposite corner, > grid_min component-wise
   std::array<int, 3> grid_nodes{7, 7, 4};  ///< nodes along x, y, z, each ≥ 2 (196 nodes)
   Material tissue{5e3, 0.0, 1000.0};       ///< grid material (paper: 5 kPa, ν 0)
   RayleighDamping damping{0.1, 0.01};
@@ -101,18 +101,18 @@ struct PatientSpec {
   /// y_min, y_max, z_min, z_max. Default: the four faces parallel to the insertion axis (paper:
   /// "four of its sides"), leaving the entry face x_min and the cranial face x_max free.
   std::vector<std::string> fixed_sides{"y_min", "y_max", "z_min", "z_max"};
-  double spring_stiffness = 1e5;   ///< per held node [N/m] > 0
-  std::vector<OrganSpec> organs;   ///< at least the rectum
-  double bed_height = 0.0;         ///< z offset of P in W [m]
-  double bed_height_min = -0.05;   ///< allowed range for the bed search [m]:
-  double bed_height_max = 0.05;    ///<   min ≤ bed_height ≤ max, min < max
+  double spring_stiffness = 1e5;       ///< per held node [N/m] > 0
+  std::vector<OrganSpec> organs;       ///< at least the rectum
+  double bed_height = 0.0;             ///< z offset of P in W [m]
+  double bed_height_min = -0.05;       ///< allowed range for the bed search [m]:
+  double bed_height_max = 0.05;        ///<   min ≤ bed_height ≤ max, min < max
   double prostate_voxel_size = 0.004;  ///< edge of the prostate/bone voxel hexahedra [m] > 0
 };
 
 /// A lesion to sample.
 struct TargetSpec {
-  std::string name;    ///< unique
-  Vec3 center_P;       ///< centre in P [m], strictly inside the grid box
+  std::string name;       ///< unique
+  Vec3 center_P;          ///< centre in P [m], strictly inside the grid box
   double radius = 0.005;  ///< [m] > 0
 };
 
@@ -125,29 +125,29 @@ struct WaypointSpec {
 
 /// The plan parameters (DESIGN.md §4).
 struct PlanningSpec {
-  std::vector<WaypointSpec> insertion_waypoints;  ///< at least one
-  double waypoint_step = 0.002;              ///< goal advance per frame [m] > 0
+  std::vector<WaypointSpec> insertion_waypoints;      ///< at least one
+  double waypoint_step = 0.002;                       ///< goal advance per frame [m] > 0
   double waypoint_step_angle = 0.017453292519943295;  ///< [rad] > 0 (1°)
-  double insertion_tolerance = 0.001;        ///< last waypoint reached within [m] > 0
+  double insertion_tolerance = 0.001;                 ///< last waypoint reached within [m] > 0
   double insertion_tolerance_angle = 0.017453292519943295;  ///< and [rad] > 0 (1°)
-  double alignment_tolerance = 1e-4;         ///< ‖δ_e‖ at the end of step 2 [m] > 0
-  int insertion_frame_cap = 400;             ///< frames ≥ 1
-  int alignment_frame_cap = 400;             ///< frames per target ≥ 1
-  double epsilon = 1e-3;                     ///< energy weight ε of the QPCC ≥ 0
-  double w_rot = 0.05;                       ///< rotation-row length scale [m/rad] > 0
-  double force_max = 5.0;                    ///< Σλ_c ≤ F_max [N] > 0
-  std::optional<double> force_min;           ///< Σλ_c ≥ F_min [N], 0 ≤ F_min < F_max
-  bool bed_search = true;                    ///< search the bed height for unreached targets
-  int bed_search_evaluations = 12;           ///< NLopt evaluations per target ≥ 1
-  double rest_velocity_tol = 1e-3;           ///< "at rest": max |q̇_r| below this [rad/s] > 0
+  double alignment_tolerance = 1e-4;  ///< ‖δ_e‖ at the end of step 2 [m] > 0
+  int insertion_frame_cap = 400;      ///< frames ≥ 1
+  int alignment_frame_cap = 400;      ///< frames per target ≥ 1
+  double epsilon = 1e-3;              ///< energy weight ε of the QPCC ≥ 0
+  double w_rot = 0.05;                ///< rotation-row length scale [m/rad] > 0
+  double force_max = 5.0;             ///< Σλ_c ≤ F_max [N] > 0
+  std::optional<double> force_min;    ///< Σλ_c ≥ F_min [N], 0 ≤ F_min < F_max
+  bool bed_search = true;             ///< search the bed height for unreached targets
+  int bed_search_evaluations = 12;    ///< NLopt evaluations per target ≥ 1
+  double rest_velocity_tol = 1e-3;    ///< "at rest": max |q̇_r| below this [rad/s] > 0
 };
 
 /// A whole scene.
 struct SceneSpec {
-  int format = kSceneFormat;  ///< must be 1
-  std::string source_path;    ///< the scene file as given ("" when parsed from text)
-  std::string base_dir;       ///< absolute directory relative paths were resolved against
-  double time_step = 0.01;    ///< h [s] > 0
+  int format = kSceneFormat;      ///< must be 1
+  std::string source_path;        ///< the scene file as given ("" when parsed from text)
+  std::string base_dir;           ///< absolute directory relative paths were resolved against
+  double time_step = 0.01;        ///< h [s] > 0
   Vec3 gravity{0.0, 0.0, -9.81};  ///< [m/s²] in W (acts on arm, cylinder, probe; not tissue)
   RobotSpec robot;
   SoftPartSpec soft_part;

@@ -22,18 +22,6 @@
 
 namespace hyplan::scene {
 
-SE3 patient_pose(double bed_height) {
-  SE3 X = SE3::Identity();
-  X.translation() = Vec3(0.0, 0.0, bed_height);
-  return X;
-}
-
-int rectum_index(const PatientSpec& patient) {
-  for (std::size_t i = 0; i < patient.organs.size(); ++i)
-    if (patient.organs[i].role == "rectum") return static_cast<int>(i);
-  return -1;
-}
-
 namespace {
 
 namespace fs = std::filesystem;
@@ -444,17 +432,14 @@ RobotSpec read_robot(const Ctx& c, const YAML::Node& n) {
                          ? read_vector(c, m.get("initial_joints"), m.sub("initial_joints"), nj,
                                        "finite numbers [rad] (the chain has " + count + ")")
                          : VecX::Zero(nj);
-  VecX lo = chain.lower_limits(), hi = chain.upper_limits();
   for (const char* k : {"joint_lower", "joint_upper"}) {
     if (!m.has(k)) continue;
-    VecX v = read_vector(
+    (std::string(k) == "joint_lower" ? r.joint_lower : r.joint_upper) = read_vector(
         c, m.get(k), m.sub(k), nj,
         "numbers [rad] or .nan to keep the URDF limit (the chain has " + count + ")", true);
-    VecX& eff = std::string(k) == "joint_lower" ? lo : hi;
-    for (int i = 0; i < nj; ++i)
-      if (!std::isnan(v(i))) eff(i) = v(i);
-    (std::string(k) == "joint_lower" ? r.joint_lower : r.joint_upper) = v;
   }
+  VecX lo = chain.lower_limits(), hi = chain.upper_limits();
+  apply_joint_limit_overrides(r, lo, hi);
   for (int i = 0; i < nj; ++i) {
     if (!(lo(i) < hi(i)))
       fail(c, m.has("joint_lower") ? m.get("joint_lower") : m.get("joint_upper"),

@@ -160,6 +160,12 @@ struct SceneSpec {
 /// X_WP for a bed height h: translation (0, 0, h).
 SE3 patient_pose(double bed_height);
 
+/// The effective joint limits: `lower`/`upper` come in as the chain's URDF limits (n each) and
+/// leave with the scene's overrides applied (NaN entries of joint_lower/joint_upper keep the
+/// URDF value; an empty override vector keeps them all). The sizes must agree (load_scene checks
+/// them against the URDF).
+void apply_joint_limit_overrides(const RobotSpec& robot, VecX& lower, VecX& upper);
+
 /// Index of the organ with role "rectum" (load_scene guarantees exactly one).
 int rectum_index(const PatientSpec& patient);
 

@@ -3,7 +3,6 @@
 
 #include <cmath>
 #include <filesystem>
-#include <numbers>
 
 #include "hyplan/kinematics/serial_chain.hpp"
 #include "hyplan/scene/scene_io.hpp"

@@ -22,6 +22,10 @@ void add_verify_fem(CLI::App& verify);
 void add_fem_demo(CLI::App& app);
 /// `hyplan verify fk URDF --base LINK --tip LINK [--joints a,b,...] [--jacobian]` (cmd_verify_fk.cpp)
 void add_verify_fk(CLI::App& verify);
+/// `hyplan verify qp CASE.json` (apps/hyplan/cmd_verify_qp.cpp).
+void add_verify_qp(CLI::App& verify);
+/// `hyplan verify lcp CASE.json` (apps/hyplan/cmd_verify_lcp.cpp).
+void add_verify_lcp(CLI::App& verify);
 /// `hyplan check SCENE.yaml [--set path=value ...] [--print]` (cmd_check.cpp)
 void add_check(CLI::App& app);
 

@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
   add_verify_fem(*verify);
   add_fem_demo(app);
   add_verify_fk(*verify);
+  add_verify_qp(*verify);
+  add_verify_lcp(*verify);
   add_check(app);
 
   try {

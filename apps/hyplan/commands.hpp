@@ -26,6 +26,8 @@ void add_verify_fk(CLI::App& verify);
 void add_verify_qp(CLI::App& verify);
 /// `hyplan verify lcp CASE.json` (apps/hyplan/cmd_verify_lcp.cpp).
 void add_verify_lcp(CLI::App& verify);
+/// `hyplan check SCENE.yaml [--set path=value ...] [--print]` (cmd_check.cpp)
+void add_check(CLI::App& app);
 
 
 }  // namespace hyplan::cli

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   add_verify_fk(*verify);
   add_verify_qp(*verify);
   add_verify_lcp(*verify);
+  add_check(app);
 
   try {
     app.parse(argc, argv);

@@ -22,6 +22,8 @@ void add_verify_fem(CLI::App& verify);
 void add_fem_demo(CLI::App& app);
 /// `hyplan verify fk URDF --base LINK --tip LINK [--joints a,b,...] [--jacobian]` (cmd_verify_fk.cpp)
 void add_verify_fk(CLI::App& verify);
+/// `hyplan phantom --out DIR [--format stl|obj|ply]` (cmd_phantom.cpp)
+void add_phantom(CLI::App& app);
 
 
 }  // namespace hyplan::cli

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   add_verify_fem(*verify);
   add_fem_demo(app);
   add_verify_fk(*verify);
+  add_phantom(app);
 
   try {
     app.parse(argc, argv);

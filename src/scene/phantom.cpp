@@ -130,9 +130,9 @@ std::vector<PhantomTarget> default_phantom_targets() {
   // posterior (peripheral-zone) lesions ~5–7 mm above the posterior capsule, both lobes, base and
   // apex; T4 anterior (docs/phantom.md)
   return {{"T1", Vec3(0.036, 0.010, 0.029), 0.005},
-          {"T2", Vec3(0.021, -0.009, 0.028), 0.005},
+          {"T2", Vec3(0.023, -0.008, 0.030), 0.005},
           {"T3", Vec3(0.033, -0.011, 0.031), 0.005},
-          {"T4", Vec3(0.028, 0.002, 0.047), 0.005}};
+          {"T4", Vec3(0.028, 0.002, 0.046), 0.005}};
 }
 
 namespace {

@@ -217,6 +217,12 @@ TEST(Phantom, TargetsInsideProstateNearItsSurface) {
     const double elev = std::atan2(t.p_PC.z(), t.p_PC.x() - PhantomParams{}.rectum_x_begin);
     EXPECT_GT(elev, 0.0);
     EXPECT_LT(elev, 30.0 * std::numbers::pi / 180.0) << t.name;
+    const double elev_20 = std::atan2(t.p_PC.z(), t.p_PC.x() + 0.02);
+    const double yaw = std::atan2(t.p_PC.y(), t.p_PC.x() - PhantomParams{}.rectum_x_begin);
+    std::cout << t.name << ": depth below the capsule " << -d * 1e3
+              << " mm, elevation from the anal verge " << elev * 180 / std::numbers::pi
+              << " deg (yaw " << yaw * 180 / std::numbers::pi << " deg), from x = -20 mm "
+              << elev_20 * 180 / std::numbers::pi << " deg\n";
     max_z = std::max(max_z, t.p_PC.z());
   }
   // T4 the anterior one; the others posterior, spread over both lobes and base/apex

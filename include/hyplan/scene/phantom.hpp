@@ -88,7 +88,7 @@ struct PhantomParams {
 };
 
 /// The four default lesions T1–T4 (docs/phantom.md): three posterior (peripheral zone) lesions
-/// spread over both lobes and base/apex, and T4 anterior (z ≈ 0.047), the one needing a bed move.
+/// spread over both lobes and base/apex, and T4 anterior (z = 0.046), the one needing a bed move.
 std::vector<PhantomTarget> default_phantom_targets();
 
 struct Phantom {

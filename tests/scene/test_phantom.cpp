@@ -150,6 +150,7 @@ TEST(Phantom, OrgansDoNotIntersect) {
       double closest = 1e9;
       for (int v = 0; v < b->V.rows(); ++v) closest = std::min(closest, sd.signed_distance(b->V.row(v)));
       EXPECT_GT(closest, 0.001) << nb << " comes within " << closest << " m of " << na;
+      std::cout << nb << " vertices to " << na << ": >= " << closest * 1e3 << " mm\n";
     }
   }
   // nothing inside the lumen either (the annular shell's "outside" includes the lumen)

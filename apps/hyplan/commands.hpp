@@ -28,6 +28,8 @@ void add_verify_qp(CLI::App& verify);
 void add_verify_lcp(CLI::App& verify);
 /// `hyplan check SCENE.yaml [--set path=value ...] [--print]` (cmd_check.cpp)
 void add_check(CLI::App& app);
+/// `hyplan phantom --out DIR [--format stl|obj|ply]` (cmd_phantom.cpp)
+void add_phantom(CLI::App& app);
 
 
 }  // namespace hyplan::cli

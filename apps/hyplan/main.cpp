@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   add_verify_qp(*verify);
   add_verify_lcp(*verify);
   add_check(app);
+  add_phantom(app);
 
   try {
     app.parse(argc, argv);

@@ -63,7 +63,7 @@ patient:
   bed_height_max: 0.05
   prostate_voxel_size: 0.004
   organs:
-    - {name: rectum, role: rectum, mesh: ../meshes/rectum.stl}
+    - {name: rectum, role: rectum, mesh: ../meshes/rectum_wall.stl}   # contact surface: the lumen wall, normals into the lumen
     - {name: prostate, role: prostate, mesh: ../meshes/prostate.stl,
        material: {young_modulus: 1e3, poisson_ratio: 0.3, density: 1000}}
     - {name: bladder, role: bladder, mesh: ../meshes/bladder.stl}

@@ -1,0 +1,99 @@
+// `hyplan plan`: the three-step biopsy plan on a scene file.
+#include <atomic>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "hyplan/core/check.hpp"
+#include "hyplan/io/vtk.hpp"
+#include "hyplan/scene/scene_build.hpp"
+#include "hyplan/scene/scene_io.hpp"
+#include "plan_output.hpp"
+
+namespace hyplan::cli {
+
+namespace {
+std::atomic<bool> g_interrupt{false};
+extern "C" void on_sigint(int) { g_interrupt.store(true); }
+}  // namespace
+
+const std::atomic<bool>* install_sigint_handler() {
+  std::signal(SIGINT, on_sigint);
+  return &g_interrupt;
+}
+
+void write_text_atomically(const std::filesystem::path& path, const std::string& text) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::binary);
+    HYPLAN_THROW_UNLESS(o.good(), tmp.string() << ": cannot write");
+    o << text;
+    o.flush();
+    HYPLAN_THROW_UNLESS(o.good(), tmp.string() << ": write failed");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+int plan_exit_code(const PlanReport& r) {
+  if (!r.complete) return kExitInterrupted;
+  if (r.failed > 0) return kExitFailed;
+  if (r.unreachable > 0) return kExitSomeUnreachable;
+  return kExitOk;
+}
+
+void add_plan(CLI::App& app) {
+  struct Args {
+    std::string scene, out = "hyplan_out";
+    std::vector<std::string> set;
+    bool quiet = false, no_vtk = false;
+    int vtk_every = 10;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* c = app.add_subcommand(
+      "plan",
+      "Plan the whole biopsy for every target of a scene: insertion, alignment, needle shot, and a "
+      "bed-height search for targets missed at the scene's bed height. Writes DIR/report.json "
+      "(docs/report-format.md), ParaView series under DIR/vtk/ and the final configuration of "
+      "each target as DIR/final_<target>.glb. Exit code 0: all reached; 1: some unreachable; 2: "
+      "bad input; 3: numerical failure; 130: interrupted (the report says \"complete\": false).");
+  c->add_option("SCENE", a->scene, "scene file (YAML, docs/scene-format.md)")->required();
+  c->add_option("--out,-o", a->out, "output directory")->capture_default_str();
+  c->add_option("--set", a->set, "override a scene field: path=value (repeatable)");
+  c->add_flag("--quiet,-q", a->quiet, "no progress on stderr");
+  c->add_flag("--no-vtk", a->no_vtk, "do not write the ParaView series");
+  c->add_option("--vtk-every", a->vtk_every, "write every N-th frame to the ParaView series")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  c->callback([a] {
+    const scene::SceneSpec sc = scene::load_scene(a->scene, a->set);
+    const scene::SceneAssets assets = scene::load_scene_assets(sc);
+    std::filesystem::create_directories(a->out);
+    PlanOptions opt;
+    opt.interrupt = install_sigint_handler();
+    if (!a->quiet) opt.progress = [](const std::string& s) { std::cerr << "hyplan: " << s << "\n"; };
+    std::unique_ptr<VtkSeriesWriter> vtk;
+    if (!a->no_vtk) {
+      vtk = std::make_unique<VtkSeriesWriter>(std::filesystem::path(a->out) / "vtk", a->vtk_every);
+      opt.observer = [&vtk](const std::string& step, int frame, const PlanModel& m,
+                            const CoupledState& s, const FrameReport& f) {
+        vtk->frame(step, frame, m, s, f);
+      };
+    }
+    const PlanSettings ps = scene::plan_settings(sc);
+    const PlanReport rep = run_biopsy_plan(
+        [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, ps, opt);
+    if (vtk) vtk->finish();
+    write_final_configurations(std::filesystem::path(a->out), sc, assets, rep);
+    write_text_atomically(std::filesystem::path(a->out) / "report.json",
+                          report_to_json(rep, a->scene));
+    if (!a->quiet)
+      std::cerr << "hyplan: " << rep.reached << " reached, " << rep.unreachable << " unreachable, "
+                << rep.failed << " failed; report " << (std::filesystem::path(a->out) / "report.json").string()
+                << "\n";
+    exit_code = plan_exit_code(rep);
+  });
+}
+
+}  // namespace hyplan::cli

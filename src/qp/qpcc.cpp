@@ -189,14 +189,22 @@ QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>
 
 QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                       const QpccSettings& settings) {
+  QpccWorkspace ws{ActiveSetQp(settings.qp), std::nullopt, -1, -1};
+  return solve_qpcc(problem, lambda_c_guess, settings, ws);
+}
+
+QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
+                      const QpccSettings& settings, QpccWorkspace& workspace) {
   validate(problem);
   const int k = problem.k(), c = problem.c();
   HYPLAN_THROW_UNLESS(lambda_c_guess.size() == c && lambda_c_guess.allFinite(),
                       "QPCC: initial contact forces expected " << c << " finite entries, got "
                                                                << lambda_c_guess.size());
   Structure st = build(problem);
-  ActiveSetQp solver(settings.qp);
+  ActiveSetQp& solver = workspace.solver;
+  if (workspace.k != k || workspace.c != c) workspace.working_set.reset();
   bool first = true;
+  WorkingSet best_ws;
   std::set<std::string> visited;
   QpccResult out;
   bool have_best = false;
@@ -209,7 +217,9 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     set_branch(problem, active, st.qp);
     visited.insert(key(active));
     ++out.branches_solved;
-    QpResult r = first ? solver.solve(st.qp)
+    QpWarmStart warm;
+    if (first && workspace.working_set) warm.working_set = workspace.working_set;
+    QpResult r = first ? solver.solve(st.qp, warm)
                        : solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
     first = false;
     out.qp_iterations += r.iterations;
@@ -220,6 +230,7 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
         best_obj = obj;
         best = r.x;
         best_active = active;
+        best_ws = r.working_set;
         have_best = true;
       }
     }
@@ -331,6 +342,9 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     }
   }
 
+  workspace.k = k;
+  workspace.c = c;
+  if (have_best) workspace.working_set = best_ws;
   if (have_best) {
     fill(problem, st, best, out);
     out.active = best_active;

@@ -211,6 +211,35 @@ TEST(Qpcc, ForceCapHoldsAndPivotsOpenContacts) {
   EXPECT_GE(pivots, 10);
 }
 
+TEST(Qpcc, WorkspaceWarmStartsTheNextFrame) {
+  std::mt19937 gen(8);
+  std::normal_distribution<double> N(0.0, 1.0);
+  int warm_total = 0, cold_total = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    QpccProblem p = random_qpcc(gen, 4, 10, 3, 2.0, 0.0, 5.0);
+    QpccWorkspace ws;
+    const QpccResult f0 = solve_qpcc(p, gauss_seidel_guess(p), {}, ws);
+    ASSERT_TRUE(f0.feasible);
+    // the next frame: the same scene moved a little
+    for (int s = 0; s < 3; ++s) {
+      p.delta0_e += 1e-3 * VecX::NullaryExpr(3, [&] { return N(gen); });
+      p.delta0_c += 1e-4 * VecX::NullaryExpr(10, [&] { return N(gen); });
+      const VecX guess = gauss_seidel_guess(p);
+      const QpccResult warm = solve_qpcc(p, guess, {}, ws);
+      const QpccResult cold = solve_qpcc(p, guess);
+      ASSERT_EQ(warm.feasible, cold.feasible);
+      if (warm.active == cold.active) {
+        EXPECT_NEAR(warm.objective, cold.objective, 1e-9 * std::max(1.0, cold.objective));
+      }
+      warm_total += warm.qp_iterations;
+      cold_total += cold.qp_iterations;
+    }
+  }
+  std::printf("[ QPCC ] next-frame warm start: %d QP iterations vs %d cold\n", warm_total,
+              cold_total);
+  EXPECT_LT(warm_total, cold_total);
+}
+
 TEST(Qpcc, BadInputThrows) {
   std::mt19937 gen(1);
   QpccProblem p = random_qpcc(gen, 2, 3, 3, 1.0, 0.0);

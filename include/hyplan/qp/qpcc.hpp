@@ -31,6 +31,7 @@
 /// infeasible the QPCC is, and the solver stops with `infeasible`); all active; all inactive.
 /// The best feasible branch solution seen is returned (also when stopping on a cycle or the cap).
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -91,10 +92,23 @@ struct QpccResult {
   std::string cause;
 };
 
+/// Kept from one frame to the next: the QP solver (its buffers) and the working set of the last
+/// frame's returned branch, used as the warm start of the first branch QP when the numbers of
+/// actuators and contacts are unchanged (W changes every frame, so H and A are refactorized).
+struct QpccWorkspace {
+  ActiveSetQp solver;
+  std::optional<WorkingSet> working_set;
+  int k = -1, c = -1;
+};
+
 /// Disjunctive method. `lambda_c_guess` (#c): initial contact forces (e.g. Gauss-Seidel with the
 /// previous λ_a held); λ_c,j > 0 starts contact j active. Throws InputError on bad sizes/data.
 QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                       const QpccSettings& settings = {});
+
+/// The same, warm-started from (and updating) `workspace`.
+QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
+                      const QpccSettings& settings, QpccWorkspace& workspace);
 
 /// Solves a single branch (`active[j]` = 1: contact j active). For enumeration and tests.
 QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>& active,

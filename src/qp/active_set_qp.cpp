@@ -84,7 +84,7 @@ struct ActiveSetQp::Impl {
   std::string cause;
 
   // scratch
-  VecX d, z, r, Ax;
+  VecX d, z, r, Ax, wy, wjg;
 
   double lower(int id) const { return id < m ? p.lbA(id) : p.lb(id - m); }
   double upper(int id) const { return id < m ? p.ubA(id) : p.ub(id - m); }
@@ -153,14 +153,16 @@ struct ActiveSetQp::Impl {
   // x, u of the equality-constrained minimum on the working set:
   // x = J₁R⁻ᵀb − J₂J₂ᵀg, u = R⁻¹(R⁻ᵀb + J₁ᵀg).
   void compute_xu(const VecX& g) {
-    VecX b(q);
-    for (int i = 0; i < q; ++i) b(i) = bound(ws[i].id, ws[i].sign);
     const auto Rq = R.topLeftCorner(q, q).triangularView<Eigen::Upper>();
-    VecX y1 = Rq.transpose().solve(b);
-    VecX jg = J.transpose() * g;
-    x = J.leftCols(q) * y1 - J.rightCols(n - q) * jg.tail(n - q);
-    VecX t = y1 + jg.head(q);
-    u.head(q) = Rq.solve(t);
+    auto y1 = wy.head(q);
+    for (int i = 0; i < q; ++i) y1(i) = bound(ws[i].id, ws[i].sign);
+    Rq.transpose().solveInPlace(y1);
+    wjg.noalias() = J.transpose() * g;
+    x.noalias() = J.leftCols(q) * y1;
+    x.noalias() -= J.rightCols(n - q) * wjg.tail(n - q);
+    auto uq = u.head(q);
+    uq = y1 + wjg.head(q);
+    Rq.solveInPlace(uq);
   }
 
   // Drop inequality entries with negative multipliers until (x, ws) is an S-pair.
@@ -207,14 +209,15 @@ struct ActiveSetQp::Impl {
       const bool dependent = dn == 0.0 || d2 <= st.dependence_tol * dn;
       const double s = sign * dot(id, x) - b;
       // dual step direction r = R⁻¹d₁
-      r.resize(q);
-      if (q > 0) r = R.topLeftCorner(q, q).triangularView<Eigen::Upper>().solve(d.head(q));
+      auto rq = r.head(q);
+      rq = d.head(q);
+      R.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(rq);
       double t1 = kInf;
       int k = -1;
-      const double r_tol = q ? 1e-15 * std::max(1.0, r.lpNorm<Eigen::Infinity>()) : 0.0;
+      const double r_tol = q ? 1e-15 * std::max(1.0, rq.lpNorm<Eigen::Infinity>()) : 0.0;
       for (int i = 0; i < q; ++i) {
-        if (ws[i].eq || r(i) <= r_tol) continue;
-        const double ratio = u(i) / r(i);
+        if (ws[i].eq || rq(i) <= r_tol) continue;
+        const double ratio = u(i) / rq(i);
         if (ratio < t1) t1 = ratio, k = i;
       }
       const double t2 = dependent ? kInf : std::max(0.0, -s) / (d2 * d2);
@@ -232,7 +235,7 @@ struct ActiveSetQp::Impl {
       if (t2 <= t1) {
         // full step: the constraint becomes active
         x += t2 * z;
-        if (q > 0) u.head(q) -= t2 * r;
+        u.head(q) -= t2 * rq;
         up += t2;
         add_factor(d);
         ws.push_back({id, sign, eq});
@@ -243,7 +246,7 @@ struct ActiveSetQp::Impl {
       }
       // partial step: a blocking constraint's multiplier reaches zero; drop it
       if (!dependent) x += t1 * z;
-      u.head(q) -= t1 * r;
+      u.head(q) -= t1 * rq;
       up += t1;
       drop_factor(k);
     }
@@ -300,6 +303,12 @@ struct ActiveSetQp::Impl {
     q = 0;
     ws.clear();
     u.setZero(n);
+    d.setZero(n);
+    z.setZero(n);
+    r.setZero(n);
+    wy.setZero(n);
+    wjg.setZero(n);
+    Ax.setZero(m);
     std::fill(in_ws.begin(), in_ws.end(), 0);
   }
 

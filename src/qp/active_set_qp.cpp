@@ -80,6 +80,8 @@ struct ActiveSetQp::Impl {
   std::vector<char> ignored;       // redundant dependent constraints skipped this solve
   int iterations = 0;
   int max_iterations = 0;
+  int adds_since_refresh = 0;
+  static constexpr int kRefreshEvery = 8;
   bool infeasible_input = false;
   std::string cause;
 
@@ -241,7 +243,11 @@ struct ActiveSetQp::Impl {
         ws.push_back({id, sign, eq});
         in_ws[id] = static_cast<std::int8_t>(sign);
         u(q - 1) = up;
-        make_dual_feasible(g);  // recompute x, u on the new working set (removes drift)
+        // recompute x, u on the new working set now and then (removes drift)
+        if (++adds_since_refresh >= kRefreshEvery) {
+          adds_since_refresh = 0;
+          make_dual_feasible(g);
+        }
         return GiOutcome::optimal;
       }
       // partial step: a blocking constraint's multiplier reaches zero; drop it
@@ -290,11 +296,16 @@ struct ActiveSetQp::Impl {
       if (o != GiOutcome::optimal) return o;
     }
     int id = -1, sign = 0;
-    while (most_violated(st, id, sign)) {
-      const GiOutcome o = add_constraint(id, sign, g, st);
-      if (o != GiOutcome::optimal) return o;
+    for (;;) {
+      while (most_violated(st, id, sign)) {
+        const GiOutcome o = add_constraint(id, sign, g, st);
+        if (o != GiOutcome::optimal) return o;
+      }
+      // final refresh of x, u from the factors; done unless it uncovers a violation
+      adds_since_refresh = 0;
+      make_dual_feasible(g);
+      if (!most_violated(st, id, sign)) return GiOutcome::optimal;
     }
-    return GiOutcome::optimal;
   }
 
   void reset_factor() {

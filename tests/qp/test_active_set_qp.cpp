@@ -242,6 +242,32 @@ TEST(ActiveSetQp, DegenerateRedundantConstraints) {
   expect_kkt(p, r2, 1e-10);
 }
 
+TEST(ActiveSetQp, HighlyDegenerateVertex) {
+  // 60 constraints, all tight at the same point x* in R^5, the unconstrained minimum beyond all
+  // of them: far more active constraints than variables (primal degeneracy), ties in every ratio
+  std::mt19937 gen(17);
+  std::normal_distribution<double> N(0.0, 1.0);
+  for (int trial = 0; trial < 10; ++trial) {
+    const int n = 5, m = 60;
+    QpProblem p;
+    p.H = MatX::Identity(n, n);
+    const VecX xs = VecX::NullaryExpr(n, [&] { return N(gen); });
+    const VecX v = VecX::NullaryExpr(n, [&] { return N(gen); }).normalized();
+    p.g = -(xs + 3.0 * v);  // unconstrained minimum xs + 3v
+    p.A.resize(m, n);
+    for (int i = 0; i < m; ++i)
+      p.A.row(i) = (v + 0.4 * VecX::NullaryExpr(n, [&] { return N(gen); })).transpose();
+    if (trial % 2) p.A.row(1) = 2.0 * p.A.row(0);  // also an exactly dependent pair
+    p.lbA = VecX::Constant(m, -kInf);
+    p.ubA = p.A * xs;
+    p.lb = VecX::Constant(n, -kInf);
+    p.ub = VecX::Constant(n, kInf);
+    const QpResult r = solve_qp(p);
+    ASSERT_EQ(r.status, QpStatus::optimal) << "trial " << trial << ": " << r.cause;
+    expect_kkt(p, r, 1e-9);
+  }
+}
+
 // ---- warm and hot starts -------------------------------------------------------------------
 
 TEST(ActiveSetQp, WarmStartFromWorkingSetSameAnswerFewerIterations) {

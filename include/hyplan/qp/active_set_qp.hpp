@@ -24,6 +24,17 @@
 ///
 /// Multipliers follow qpOASES: H x + g = Aᵀ y_A + y_x, with y ≥ 0 on an active lower bound and
 /// y ≤ 0 on an active upper bound.
+///
+/// Safeguards: the most violated constraint (violation/‖a‖) is added; a new normal that is
+/// linearly dependent on the working set (‖d₂‖ ≤ dependence_tol·‖d‖) takes only the dual step
+/// (dropping a blocking constraint) and, if nothing can be dropped, proves infeasibility (or is
+/// skipped as redundant when already satisfied); x and u are recomputed from the factors every few
+/// adds and before returning; every add/drop counts against `max_iterations`, so degenerate
+/// cycling ends as `max_iterations` rather than looping.
+///
+/// Warm and hot starts: a guessed working set is factorized directly (dependent entries skipped),
+/// then entries with negative multipliers are dropped until (x, working set) is dual feasible — a
+/// valid starting point of the dual method — and the iteration continues from there.
 
 #include <cstdint>
 #include <memory>
@@ -84,6 +95,7 @@ struct KktResiduals {
   double complementarity = 0;     ///< max |y_i| · distance of row i to the bound its sign selects
 };
 
+/// When not optimal, x is the last iterate (not feasible in general) and `cause` says why.
 struct QpResult {
   QpStatus status = QpStatus::max_iterations;
   int iterations = 0;        ///< working-set changes (adds + drops), all outer iterations

@@ -31,6 +31,7 @@
 /// infeasible the QPCC is, and the solver stops with `infeasible`); all active; all inactive.
 /// The best feasible branch solution seen is returned (also when stopping on a cycle or the cap).
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>

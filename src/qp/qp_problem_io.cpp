@@ -1,5 +1,6 @@
 #include "hyplan/qp/qp_problem_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -117,6 +118,7 @@ QpCase read_qp_case(const std::string& path) {
     p.ub = VecX::Constant(n, kInf);
     const Eigen::SparseMatrix<double, Eigen::RowMajor, int> Ar(c.A_file);
     std::vector<int> general;
+    std::vector<std::vector<int>> bound_rows(n);
     for (int i = 0; i < m; ++i) {
       const int nnz = Ar.outerIndexPtr()[i + 1] - Ar.outerIndexPtr()[i];
       if (nnz == 1) {
@@ -131,12 +133,22 @@ QpCase read_qp_case(const std::string& path) {
         if (a < 0) std::swap(lo, hi);
         p.lb(col) = std::max(p.lb(col), lo);
         p.ub(col) = std::min(p.ub(col), hi);
+        bound_rows[col].push_back(i);
       } else if (nnz == 0 && c.l_file(i) <= 0.0 && c.u_file(i) >= 0.0) {
         continue;  // 0 within its bounds: no constraint
       } else {
         general.push_back(i);
       }
     }
+    // single-variable rows whose bounds cross make the problem infeasible, not malformed: keep
+    // them as general rows so that the solver reports `infeasible`
+    for (int col = 0; col < n; ++col) {
+      if (p.lb(col) <= p.ub(col)) continue;
+      p.lb(col) = -kInf;
+      p.ub(col) = kInf;
+      general.insert(general.end(), bound_rows[col].begin(), bound_rows[col].end());
+    }
+    std::sort(general.begin(), general.end());
     const int mg = static_cast<int>(general.size());
     p.A = MatX::Zero(mg, n);
     p.lbA.resize(mg);
@@ -148,11 +160,6 @@ QpCase read_qp_case(const std::string& path) {
       p.lbA(k) = c.l_file(i);
       p.ubA(k) = c.u_file(i);
     }
-    // crossing single-variable bounds would be an infeasible problem, keep them as rows instead
-    for (int col = 0; col < n; ++col)
-      HYPLAN_THROW_UNLESS(p.lb(col) <= p.ub(col), path << ": fields \"l\"/\"u\": the bounds on x["
-                                                       << col << "] cross (" << p.lb(col) << " > "
-                                                       << p.ub(col) << ")");
   } catch (const json::exception& e) {
     HYPLAN_THROW_UNLESS(false, path << ": malformed field: " << e.what());
   }

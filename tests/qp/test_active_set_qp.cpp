@@ -464,6 +464,15 @@ TEST(VerifyQpCli, PrintsJsonAndExitCodes) {
   }
   ASSERT_EQ(run(std::string(HYPLAN_CLI) + " verify qp " + path, out), 3);
   EXPECT_EQ(nlohmann::json::parse(out)["status"], "infeasible");
+  // crossing single-variable rows (x0 >= 2, x0 <= 1): infeasible, not bad input
+  {
+    std::ofstream f(path);
+    f << R"({"n": 1, "m": 2, "P": {"rows": 1, "cols": 1, "nnz": 1, "i": [0], "j": [0],
+      "v": [1.0]}, "A": {"rows": 2, "cols": 1, "nnz": 2, "i": [0, 1], "j": [0, 0],
+      "v": [1.0, 1.0]}, "q": [0.0], "l": [2.0, null], "u": [null, 1.0], "r": 0.0})";
+  }
+  ASSERT_EQ(run(std::string(HYPLAN_CLI) + " verify qp " + path, out), 3);
+  EXPECT_EQ(nlohmann::json::parse(out)["status"], "infeasible");
   // a malformed case: exit 2
   {
     std::ofstream f(path);

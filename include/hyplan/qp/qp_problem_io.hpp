@@ -14,8 +14,9 @@ namespace hyplan::qp {
 struct QpCase {
   std::string name;
   /// The problem in solver form: rows of A with exactly one nonzero (the identity block and any
-  /// other single-variable row) become variable bounds lb ≤ x ≤ ub; empty rows are dropped when
-  /// 0 lies within their bounds (kept, and so reported infeasible, otherwise).
+  /// other single-variable row) become variable bounds lb ≤ x ≤ ub (unless a variable's bounds
+  /// cross: its rows then stay general rows, and the solver reports `infeasible`); empty rows are
+  /// dropped when 0 lies within their bounds (kept, and so reported infeasible, otherwise).
   QpProblem problem;
   double r = 0;  ///< constant term of the objective
   /// The original constraint data, to measure violations exactly as the file states them.

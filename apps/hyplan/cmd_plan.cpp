@@ -82,10 +82,12 @@ void add_plan(CLI::App& app) {
       };
     }
     const PlanSettings ps = scene::plan_settings(sc);
-    const PlanReport rep = run_biopsy_plan(
-        [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, ps, opt);
+    const PlanModelFactory factory = [&](double bed) {
+      return scene::build_plan_model(sc, assets, bed);
+    };
+    const PlanReport rep = run_biopsy_plan(factory, ps, opt);
     if (vtk) vtk->finish();
-    write_final_configurations(std::filesystem::path(a->out), sc, assets, rep);
+    write_final_configurations(std::filesystem::path(a->out), factory, rep);
     write_text_atomically(std::filesystem::path(a->out) / "report.json",
                           report_to_json(rep, a->scene));
     if (!a->quiet)

@@ -30,6 +30,7 @@ void add_verify_lcp(CLI::App& verify);
 void add_check(CLI::App& app);
 /// `hyplan phantom --out DIR [--format stl|obj|ply]` (cmd_phantom.cpp)
 void add_phantom(CLI::App& app);
+void add_plan(CLI::App& app);
 
 
 }  // namespace hyplan::cli

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   add_verify_lcp(*verify);
   add_check(app);
   add_phantom(app);
+  add_plan(app);
 
   try {
     app.parse(argc, argv);

@@ -244,6 +244,7 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
   t.needle = shoot_needle(*m, target, st);
   t.joint_angles = st.arm.q_r;
   t.status = t.needle.hit ? "reached" : "unreachable";
+  t.final_state = st;
   return t;
 }
 }  // namespace
@@ -295,6 +296,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
       t.needle = shoot_needle(*m, static_cast<int>(ti), st);
       t.joint_angles = st.arm.q_r;
       t.status = t.needle.hit ? "reached" : "unreachable";
+      t.final_state = st;
     }
     // bed-height search for a target missed at the nominal height (GN_DIRECT_L: deterministic)
     if (t.status == "unreachable" && s.bed_search && s.bed_height_max > s.bed_height_min) {

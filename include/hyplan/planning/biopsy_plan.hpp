@@ -121,6 +121,9 @@ struct TargetReport {
   StepReport insertion, alignment;
   NeedleReport needle;
   std::vector<BedEvaluation> bed_search;
+  /// The state at the end of step 2 (not in the JSON; for pictures), at bed height
+  /// nominal + bed_height.
+  std::optional<CoupledState> final_state;
 };
 
 struct PlanReport {

@@ -7,7 +7,8 @@
 #      y = z × x (the patient's right for a supine patient).
 #   P  patient frame: X_WP = translation (0, 0, bed_height). Grid, organ meshes, targets and
 #      insertion waypoints are in P, so they move with the bed.
-#   B  robot base (arm5 base_link), fixed in W; E = tool0, the soft cylinder's first layer.
+#   B  robot base (arm5 base_link), fixed in W; T = tool0 (tip link); E = the soft cylinder's
+#      frame (first layer), X_TE = robot.cylinder_pose; M = probe frame (cylinder's last layer).
 #
 # Patient geometry (P, metres; the meshes and targets are written by `hyplan phantom` into
 # ../meshes/): rectum = a tube along x, lumen radius ~12 mm, centred on y = 0, z = 0, from the

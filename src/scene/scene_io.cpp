@@ -412,7 +412,7 @@ RobotSpec read_robot(const Ctx& c, const YAML::Node& n) {
   r.base_link = m.string("base_link", r.base_link);
   r.tip_link = m.string("tip_link", r.tip_link);
   if (m.has("base_pose")) r.X_WB = read_pose(c, m.get("base_pose"), m.sub("base_pose"));
-  if (m.has("cylinder_pose")) r.X_EC = read_pose(c, m.get("cylinder_pose"), m.sub("cylinder_pose"));
+  if (m.has("cylinder_pose")) r.X_TE = read_pose(c, m.get("cylinder_pose"), m.sub("cylinder_pose"));
   r.max_joint_step =
       m.number("max_joint_step", r.max_joint_step, kPositive, "a number > 0 rad/frame");
 
@@ -678,16 +678,16 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
     const std::string wp = index_path(m.sub("insertion_waypoints"), i);
     MapReader w(c, wps[i], wp, {"position", "rpy", "quaternion", "rotation", "axis", "roll"});
     WaypointSpec s;
-    s.X_PT.translation() =
+    s.X_PG.translation() =
         read_vec3(c, w.required("position", "the tip position [m] in the patient frame"),
                   w.sub("position"), "[m] in the patient frame");
-    s.X_PT.linear() = read_orientation(c, w, true, axis_rotation(Vec3::UnitX(), 0.0));
-    if (i > 0 && !inside_box(s.X_PT.translation(), patient.grid_min, patient.grid_max))
+    s.X_PG.linear() = read_orientation(c, w, true, axis_rotation(Vec3::UnitX(), 0.0));
+    if (i > 0 && !inside_box(s.X_PG.translation(), patient.grid_min, patient.grid_max))
       fail(c, w.get("position"), w.sub("position"),
            "expected a point inside the patient grid " + fmt_vec(patient.grid_min) + " .. " +
                fmt_vec(patient.grid_max) +
                " (only the first, approach waypoint may lie outside), got " +
-               fmt_vec(s.X_PT.translation()));
+               fmt_vec(s.X_PG.translation()));
     p.insertion_waypoints.push_back(s);
   }
   p.waypoint_step = m.number("waypoint_step", p.waypoint_step, kPositive, "a number > 0 m/frame");
@@ -933,7 +933,7 @@ std::string scene_to_yaml(const SceneSpec& s) {
   if (r.joint_lower.size() > 0) o << "  joint_lower: " << list(r.joint_lower) << "\n";
   if (r.joint_upper.size() > 0) o << "  joint_upper: " << list(r.joint_upper) << "\n";
   o << "  max_joint_step: " << num(r.max_joint_step) << "\n"
-    << "  cylinder_pose: " << pose(r.X_EC) << "\n";
+    << "  cylinder_pose: " << pose(r.X_TE) << "\n";
   const SoftPartSpec& sp = s.soft_part;
   o << "soft_part:\n"
     << "  cylinder: {radius: " << num(sp.cylinder.radius) << ", length: " << num(sp.cylinder.length)
@@ -982,7 +982,7 @@ std::string scene_to_yaml(const SceneSpec& s) {
       << ", radius: " << num(t.radius) << "}\n";
   const PlanningSpec& pl = s.planning;
   o << "planning:\n  insertion_waypoints:\n";
-  for (const WaypointSpec& w : pl.insertion_waypoints) o << "    - " << pose(w.X_PT) << "\n";
+  for (const WaypointSpec& w : pl.insertion_waypoints) o << "    - " << pose(w.X_PG) << "\n";
   o << "  waypoint_step: " << num(pl.waypoint_step) << "\n"
     << "  waypoint_step_angle: " << num(pl.waypoint_step_angle) << "\n"
     << "  insertion_tolerance: " << num(pl.insertion_tolerance) << "\n"

@@ -88,7 +88,7 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
                 (std::isnan(a.robot.joint_upper(i)) && std::isnan(b.robot.joint_upper(i))));
   }
   EXPECT_EQ(a.robot.max_joint_step, b.robot.max_joint_step);
-  expect_same_pose(a.robot.X_EC, b.robot.X_EC);
+  expect_same_pose(a.robot.X_TE, b.robot.X_TE);
   const SoftPartSpec &sa = a.soft_part, &sb = b.soft_part;
   EXPECT_EQ(sa.cylinder.radius, sb.cylinder.radius);
   EXPECT_EQ(sa.cylinder.length, sb.cylinder.length);
@@ -147,7 +147,7 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
   const PlanningSpec &la = a.planning, &lb = b.planning;
   ASSERT_EQ(la.insertion_waypoints.size(), lb.insertion_waypoints.size());
   for (std::size_t i = 0; i < la.insertion_waypoints.size(); ++i)
-    expect_same_pose(la.insertion_waypoints[i].X_PT, lb.insertion_waypoints[i].X_PT);
+    expect_same_pose(la.insertion_waypoints[i].X_PG, lb.insertion_waypoints[i].X_PG);
   EXPECT_EQ(la.waypoint_step, lb.waypoint_step);
   EXPECT_EQ(la.waypoint_step_angle, lb.waypoint_step_angle);
   EXPECT_EQ(la.insertion_tolerance, lb.insertion_tolerance);
@@ -236,8 +236,8 @@ TEST(SceneLoad, FullSceneReadsEveryField) {
   EXPECT_EQ(s.robot.joint_lower(1), -2.0);
   EXPECT_EQ(s.robot.joint_upper(4), 1.0);
   EXPECT_EQ(s.robot.max_joint_step, 0.02);
-  EXPECT_EQ(s.robot.X_EC.translation(), Vec3(0, 0, 0.01));
-  EXPECT_TRUE(s.robot.X_EC.linear().isIdentity(0));
+  EXPECT_EQ(s.robot.X_TE.translation(), Vec3(0, 0, 0.01));
+  EXPECT_TRUE(s.robot.X_TE.linear().isIdentity(0));
   // soft part
   EXPECT_EQ(s.soft_part.cylinder.radius, 0.025);
   EXPECT_EQ(s.soft_part.cylinder.layers, 6);
@@ -270,15 +270,15 @@ TEST(SceneLoad, FullSceneReadsEveryField) {
   EXPECT_EQ(s.targets[1].radius, 0.005);
   // planning
   ASSERT_EQ(s.planning.insertion_waypoints.size(), 3u);
-  const Mat3 R0 = s.planning.insertion_waypoints[0].X_PT.linear();
+  const Mat3 R0 = s.planning.insertion_waypoints[0].X_PG.linear();
   EXPECT_EQ(Vec3(R0.col(2)), Vec3(1, 0, 0));  // default: probe axis +x, exactly
   EXPECT_EQ(Vec3(R0.col(1)), Vec3(0, 1, 0));
-  const Mat3 R1 = s.planning.insertion_waypoints[1].X_PT.linear();
+  const Mat3 R1 = s.planning.insertion_waypoints[1].X_PG.linear();
   EXPECT_TRUE(Vec3(R1.col(2)).isApprox(Vec3(1, 0, 0), 1e-15));  // roll keeps the axis
   EXPECT_NEAR(R1.col(1).dot(Vec3(0, 1, 0)), std::cos(0.1), 1e-15);
-  const Mat3 R2 = s.planning.insertion_waypoints[2].X_PT.linear();
+  const Mat3 R2 = s.planning.insertion_waypoints[2].X_PG.linear();
   EXPECT_TRUE(R2.isApprox(R0, 1e-15));  // pitch +90°: the same pose as axis +x
-  EXPECT_EQ(s.planning.insertion_waypoints[2].X_PT.translation(), Vec3(0, 0, 0.005));
+  EXPECT_EQ(s.planning.insertion_waypoints[2].X_PG.translation(), Vec3(0, 0, 0.005));
   EXPECT_EQ(s.planning.insertion_frame_cap, 300);
   EXPECT_EQ(s.planning.alignment_tolerance, 2e-4);
   ASSERT_TRUE(s.planning.force_min.has_value());
@@ -435,7 +435,7 @@ TEST(SceneWriter, RoundTripOfHandTypedRotationsAndOverrides) {
                   "planning.insertion_waypoints.1={position: [-0.06, 0, 0], axis: [1, 0.1, 0.05]}",
                   "robot.cylinder_pose={rotation: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}"});
   EXPECT_TRUE(is_rotation(s.robot.X_WB.linear()));
-  EXPECT_EQ(Vec3(s.robot.X_EC.linear().col(0)), Vec3(0, 1, 0));
+  EXPECT_EQ(Vec3(s.robot.X_TE.linear().col(0)), Vec3(0, 1, 0));
   // the same field twice in one pose is an error, not a silent pick
   EXPECT_NE(
       load_error(full_path(), {"robot.cylinder_pose.rotation=[[0, -1, 0], [1, 0, 0], [0, 0, 1]]"})
@@ -444,7 +444,7 @@ TEST(SceneWriter, RoundTripOfHandTypedRotationsAndOverrides) {
   const SceneSpec s2 =
       parse_scene(scene_to_yaml(s), (fs::temp_directory_path() / "echo.yaml").string());
   expect_same(s, s2);
-  const Vec3 axis = s.planning.insertion_waypoints[1].X_PT.linear().col(2);
+  const Vec3 axis = s.planning.insertion_waypoints[1].X_PG.linear().col(2);
   EXPECT_TRUE(axis.isApprox(Vec3(1, 0.1, 0.05).normalized(), 1e-15));
 }
 
@@ -473,16 +473,16 @@ TEST(DefaultScene, PaperSettingAndRobotPlacement) {
   kinematics::forward_kinematics(chain, s.robot.initial_joints, data);
   SE3 X_CM = SE3::Identity();
   X_CM.translation() = Vec3(0, 0, s.soft_part.cylinder.length);
-  const SE3 X_WM = s.robot.X_WB * data.X_BT * s.robot.X_EC * X_CM;
+  const SE3 X_WM = s.robot.X_WB * data.X_BT * s.robot.X_TE * X_CM;
   const Vec3 p_W_tip = X_WM * s.probe.tip;
   const SE3 X_WP = patient_pose(s.patient.bed_height);
-  const Vec3 p_W_first = X_WP * s.planning.insertion_waypoints[0].X_PT.translation();
+  const Vec3 p_W_first = X_WP * s.planning.insertion_waypoints[0].X_PG.translation();
   EXPECT_NEAR((p_W_tip - Vec3(-0.12, 0, 0)).norm(), 0.0, 1e-9) << p_W_tip.transpose();
   EXPECT_LT(p_W_tip.x(), p_W_first.x());
   EXPECT_LT(p_W_tip.x(), s.patient.grid_min.x());
   EXPECT_TRUE(Vec3(X_WM.linear().col(2)).isApprox(Vec3::UnitX(), 1e-12));
   // the waypoint orientation is the initial probe orientation: no roll to undo
-  EXPECT_TRUE(X_WM.linear().isApprox(s.planning.insertion_waypoints[0].X_PT.linear(), 1e-12));
+  EXPECT_TRUE(X_WM.linear().isApprox(s.planning.insertion_waypoints[0].X_PG.linear(), 1e-12));
   fs::remove_all(root);
 }
 

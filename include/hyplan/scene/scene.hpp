@@ -10,10 +10,10 @@
 ///  - P  patient frame: X_WP = translation (0, 0, bed_height); grid, organs, targets and insertion
 ///       waypoints are given in P, so they move with the bed;
 ///  - B  robot base link frame, X_WB fixed in W;
-///  - E  the robot tip link frame (tool0 by default): the soft cylinder's first layer;
-///  - C  the soft cylinder's frame: X_EC (default identity), cylinder axis = C's z, first layer at
-///       C's origin, last layer at z = length;
-///  - M  probe frame: at the centre of the cylinder's last layer (X_CM = translation (0,0,length)
+///  - T  the robot tip link frame (tool0 by default);
+///  - E  the end-effector / soft cylinder frame: X_TE (default identity), cylinder axis = E's z,
+///       first node layer at E's origin, last layer at z = length (model/hybrid_arm.hpp's E);
+///  - M  probe frame: at the centre of the cylinder's last layer (X_EM = translation (0,0,length)
 ///       at rest), z along the probe; the tip and the needle line are given in M.
 
 #include <array>
@@ -35,7 +35,7 @@ inline constexpr int kSceneFormat = 1;
 struct RobotSpec {
   std::string urdf;                     ///< absolute path of the URDF file (resolved, exists)
   std::string base_link = "base_link";  ///< chain base B (URDF link name)
-  std::string tip_link = "tool0";       ///< chain tip E (URDF link name)
+  std::string tip_link = "tool0";       ///< chain tip T (URDF link name)
   SE3 X_WB = SE3::Identity();           ///< base pose in the world
   /// Initial joint angles, chain order [rad] (m for prismatic joints); one per moving joint of
   /// the chain base_link → tip_link, inside the (overridden) limits. Empty in the YAML = all zero
@@ -46,7 +46,7 @@ struct RobotSpec {
   VecX joint_lower;
   VecX joint_upper;
   double max_joint_step = 0.01;  ///< per-frame joint step limit |Δq| [rad/frame], > 0
-  SE3 X_EC = SE3::Identity();    ///< the soft cylinder's pose in the tip link frame E
+  SE3 X_TE = SE3::Identity();    ///< the soft cylinder's frame E in the tip link frame T
 };
 
 /// The soft silicone cylinder between the arm and the probe.
@@ -120,7 +120,7 @@ struct TargetSpec {
 struct WaypointSpec {
   /// Goal pose of the probe tip frame in P: position [m] inside the grid box (except the first
   /// waypoint, the approach pose outside the body, which may lie outside), rotation R_PT.
-  SE3 X_PT = SE3::Identity();
+  SE3 X_PG = SE3::Identity();
 };
 
 /// The plan parameters (DESIGN.md §4).

@@ -15,6 +15,7 @@
 #include <set>
 #include <sstream>
 #include <system_error>
+#include <utility>
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/core/se3.hpp"
@@ -845,6 +846,13 @@ SceneSpec parse_root(Ctx& c, YAML::Node root, const std::vector<std::string>& ov
                      "robot, patient, ...), got an empty document");
   for (const std::string& o : overrides) {
     if (!root.IsMap()) break;  // read_scene reports it
+    // targets read from a targets_file are not in this tree: say so rather than "got both"
+    if ((o.rfind("targets.", 0) == 0 || o.rfind("targets=", 0) == 0) &&
+        std::as_const(root)["targets_file"] && !std::as_const(root)["targets"])
+      throw InputError(
+          c.file + ": --set " + o +
+          ": targets: expected inline targets to override, got a scene that reads them "
+          "from targets_file (override targets_file, or list the targets inline)");
     apply_override(c, root, o);
   }
   return read_scene(c, root);

@@ -399,6 +399,9 @@ TEST(SceneOverrides, ErrorsNameTheOverride) {
       {"time_step=[1, 2", "expected a YAML value, got a syntax error"},
       {"patient.bed_height=0.2", "--set patient.bed_height=0.2: patient.bed_height: expected"},
   };
+  EXPECT_NE(load_error(minimal_path(), {"targets.0.radius=0.004"})
+                .find("--set targets.0.radius=0.004: targets: expected inline targets to override"),
+            std::string::npos);
   for (const Case& c : cases) {
     SCOPED_TRACE(c.set);
     const std::string msg = load_error(full_path(), {c.set});

@@ -917,8 +917,11 @@ SceneSpec parse_scene(const std::string& yaml_text, const std::string& source_pa
 }
 
 SceneSpec load_scene(const std::string& path, const std::vector<std::string>& overrides) {
+  std::error_code ec;
+  HYPLAN_THROW_UNLESS(fs::is_regular_file(path, ec),
+                      path << ": expected a scene file, got a path that does not name a file");
   std::ifstream in(path, std::ios::binary);
-  HYPLAN_THROW_UNLESS(in.good(), path << ": expected a readable scene file, got a path that "
+  HYPLAN_THROW_UNLESS(in.good(), path << ": expected a readable scene file, got a file that "
                                          "cannot be opened");
   std::ostringstream text;
   text << in.rdbuf();

@@ -27,8 +27,33 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
   contacts.clear();
   const double reach = opts.alarm_distance + radius;
   const double sign = opts.flip_normals ? -1.0 : 1.0;
+  HYPLAN_THROW_UNLESS(opts.max_per_sample >= 1,
+                      "detect_contacts: max_per_sample: expected ≥ 1, got " << opts.max_per_sample);
+  const double cos_side = std::cos(opts.side_angle);
+  std::vector<TriangleHit> hits;
   for (int i = 0; i < samples.rows(); ++i) {
     const Vec3 x = samples.row(i).transpose();
+    if (opts.max_per_sample > 1) {
+      wall.within(x, reach, hits);
+      const size_t first = contacts.size();
+      for (const TriangleHit& h : hits) {
+        const Vec3 n = sign * wall.face_normal(h.triangle);
+        bool distinct = true;
+        for (size_t k = first; k < contacts.size() && distinct; ++k)
+          distinct = contacts[k].normal.dot(n) < cos_side;
+        if (!distinct) continue;
+        Contact c;
+        c.sample = i;
+        c.triangle = h.triangle;
+        c.bary = h.bary;
+        c.p_wall = h.point;
+        c.normal = n;
+        c.gap = n.dot(x - h.point) - radius;
+        contacts.push_back(c);
+        if (static_cast<int>(contacts.size() - first) >= opts.max_per_sample) break;
+      }
+      continue;
+    }
     TriangleHit hit;
     if (!wall.closest(x, reach, hit)) continue;
     Contact c;

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -59,6 +61,7 @@ FrameSettings inverse_settings(const PlanModel& m, const PlanSettings& s) {
   FrameSettings f;
   f.h = s.h;
   f.inverse = true;
+  f.quasi_static = s.quasi_static;
   f.max_joint_step = s.max_joint_step;
   f.q_lower = m.q_lower;
   f.q_upper = m.q_upper;
@@ -168,6 +171,10 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
       break;
     }
     record(r, f, ms);
+    if (std::getenv("HYPLAN_DEBUG_FRAMES"))
+      std::fprintf(stderr, "  align %d: contacts %d min_gap %.3e sumF %.3f err %.3e pred %.3e %s\n", frame,
+                   f.num_contacts, f.min_gap, f.contact_force_sum, f.effector_error,
+                   f.effector_error_predicted, f.solver_status.c_str());
     if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
     effector_rows(m.sys, state, task, de, Hq, Hp);
     r.final_error = de.norm();

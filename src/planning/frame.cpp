@@ -2,6 +2,8 @@
 
 #include <Eigen/Cholesky>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 
 #include "hyplan/qp/active_set_qp.hpp"
@@ -104,7 +106,7 @@ CoupledState initial_coupled_state(const CoupledSystem& sys) {
   s.arm = sys.arm->initial_state();
   s.tissue = sys.tissue->rest_state();
   s.lambda_a = VecX::Zero(sys.arm->num_joints());
-  s.lambda_c = VecX::Zero(sys.probe_samples_P.rows());
+  s.lambda_c = VecX::Zero(0);
   return s;
 }
 
@@ -166,6 +168,10 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   if (!set.inverse)
     HYPLAN_THROW_UNLESS(set.q_target.size() == k, "direct frame: expected " << k << " joint targets");
 
+  if (set.quasi_static) {
+    s.arm.set_velocity(VecX::Zero(nq));
+    s.tissue.v.setZero();
+  }
   // 1-2. assembly, factorization, free motion
   auto t0 = Clock::now();
   rep.status = arm.assemble(s.arm, h, ws.arm);
@@ -252,7 +258,16 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   const int nl = k + c;
   VecX lambda = VecX::Zero(nl);
   VecX lc_prev(c);
-  for (int j = 0; j < c; ++j) lc_prev(j) = s.lambda_c(ws.contacts[j].sample);
+  for (int j = 0; j < c; ++j) {
+    // warm start: the previous force of the same sample on the same side of the wall
+    lc_prev(j) = 0;
+    for (size_t q = 0; q < s.contacts.size(); ++q)
+      if (s.contacts[q].sample == ws.contacts[j].sample &&
+          s.contacts[q].normal.dot(ws.contacts[j].normal) > 0.9) {
+        lc_prev(j) = s.lambda_c(q);
+        break;
+      }
+  }
   if (!set.inverse) {
     const McpSolution mcp =
         solve_direct_mcp(ws.W.topLeftCorner(nl, nl), ws.delta0.head(nl), k, set.gs,
@@ -290,12 +305,34 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
           constraint::solve_gauss_seidel(ws.W.block(k, k, c, c), d0c, types, set.gs, lc_prev);
       guess = gs.lambda;
     }
-    const qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);
+    qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);
+    // Penetration already present at the start of the frame (linearization error of the last
+    // frame, wall relaxation) may not be removable within the force cap and the joint steps: then
+    // the frame is asked only not to deepen it (δ_c ≥ δ_begin for penetrating contacts), and as a
+    // last resort not to deepen the free-motion penetration. The report counts these frames.
+    for (int relax = 1; relax <= 2 && !r.feasible && c > 0; ++relax) {
+      for (int j = 0; j < c; ++j) {
+        const double allowance =
+            relax == 1 ? std::max(0.0, -ws.delta_begin(k + j)) : std::max(0.0, -ws.delta0(k + j));
+        pb.delta0_c(j) = ws.delta0(k + j) + allowance;
+      }
+      r = qp::solve_qpcc(pb, guess, set.qpcc);
+      rep.penetration_relaxed = relax;
+    }
     rep.solver = "qpcc";
     rep.solver_status = qp::to_string(r.stop);
     rep.solver_iterations = r.qp_iterations;
     rep.pivots = r.pivots;
     rep.goal_reached = r.goal_reached;
+    if (!r.feasible && std::getenv("HYPLAN_DEBUG_QPCC")) {
+      std::fprintf(stderr, "QPCC infeasible: k %d c %d e %d\n", k, c, e);
+      for (int j = 0; j < c; ++j)
+        std::fprintf(stderr, "  contact %d sample %d gap_begin %.4e delta0 %.4e Wjj %.4e\n", j,
+                     ws.contacts[j].sample, ws.contacts[j].gap, pb.delta0_c(j), ws.W(k + j, k + j));
+      for (int i = 0; i < k; ++i)
+        std::fprintf(stderr, "  act %d delta0 %.5f lo %.5f hi %.5f Waa %.3e\n", i, pb.delta0_a(i),
+                     pb.delta_a_lo(i), pb.delta_a_hi(i), ws.W(i, i));
+    }
     if (!r.feasible) {
       rep.status = {NumericStatus::invalid_input, "QPCC found no feasible point (" +
                                                       rep.solver_status + ": " + r.cause + ")"};
@@ -321,8 +358,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   s.tissue.v += dv;
   s.tissue.p += h * s.tissue.v;
   s.lambda_a = lambda.head(k);
-  s.lambda_c.setZero();
-  for (int j = 0; j < c; ++j) s.lambda_c(ws.contacts[j].sample) = lambda(k + j);
+  s.lambda_c = lambda.tail(c);
+  s.contacts = ws.contacts;
   rep.t_correction_ms = ms_since(t0);
   return rep;
 }

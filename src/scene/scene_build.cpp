@@ -1,5 +1,7 @@
 #include "hyplan/scene/scene_build.hpp"
 
+#include <algorithm>
+
 #include "hyplan/core/check.hpp"
 #include "hyplan/scene/voxelize.hpp"
 
@@ -28,7 +30,7 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   HybridArmParams ap;
   ap.chain = a.chain;
   ap.X_WB = sc.robot.X_WB;
-  ap.X_TE = sc.robot.X_EC;
+  ap.X_TE = sc.robot.X_TE;
   ap.q0 = sc.robot.initial_joints;
   ap.cylinder = sc.soft_part.cylinder;
   ap.material = sc.soft_part.material;
@@ -92,7 +94,19 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   m->sys.probe_samples_P =
       capsule_samples(Vec3::Zero(), Vec3(0, 0, sc.probe.length), sc.probe.collision_samples);
   m->sys.probe_radius = sc.probe.radius;
-  m->sys.contact.alarm_distance = 0.005;
+  // alarm distance: at least the farthest a probe point can travel in one frame (per-frame joint
+  // step × Σ distance of the joint axes to the tip), so no contact is missed between two frames
+  {
+    kinematics::ChainData data(a.chain);
+    kinematics::forward_kinematics(a.chain, sc.robot.initial_joints, data);
+    const Vec3 tip = m->arm->X_W_tip(m->arm->initial_state()).translation();
+    const SE3 X_WB = sc.robot.X_WB;
+    double lever = 0;
+    for (int j = 0; j < a.chain.num_joints(); ++j)
+      lever += (tip - X_WB * Vec3(data.p_BJ.row(j).transpose())).norm();
+    m->sys.contact.alarm_distance = std::clamp(sc.robot.max_joint_step * lever, 0.005, 0.05);
+    m->sys.contact.max_per_sample = 4;  // the lumen holds the probe on every side
+  }
   return m;
 }
 
@@ -100,7 +114,7 @@ PlanSettings plan_settings(const SceneSpec& sc) {
   PlanSettings s;
   const PlanningSpec& p = sc.planning;
   s.h = sc.time_step;
-  for (const WaypointSpec& w : p.insertion_waypoints) s.waypoints_P.push_back(w.X_PT);
+  for (const WaypointSpec& w : p.insertion_waypoints) s.waypoints_P.push_back(w.X_PG);
   s.waypoint_step = p.waypoint_step;
   s.waypoint_step_angle = p.waypoint_step_angle;
   s.insertion_tolerance = p.insertion_tolerance;

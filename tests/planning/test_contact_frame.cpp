@@ -101,7 +101,7 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
     max_contacts = std::max(max_contacts, r.num_contacts);
     // no penetration beyond the linearization error, forces push, complementarity
     for (int j = 0; j < r.num_contacts; ++j) {
-      const double lam = s.lambda_c(ws.contacts[j].sample);
+      const double lam = s.lambda_c(j);
       EXPECT_GE(lam, 0.0);
     }
     if (r.num_contacts) EXPECT_GT(r.min_gap, -5e-4) << "frame " << frame;
@@ -110,13 +110,13 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
   // settled: gaps of the loaded contacts ~0, the others open
   double lam_sum = 0;
   for (int j = 0; j < r.num_contacts; ++j) {
-    const double lam = s.lambda_c(ws.contacts[j].sample);
+    const double lam = s.lambda_c(j);
     lam_sum += lam;
     if (lam > 1e-6) {
       EXPECT_LT(std::abs(ws.delta0(r.num_actuators + j) + (ws.W.row(r.num_actuators + j).head(r.num_actuators + r.num_contacts) *
                                                         (VecX(r.num_actuators + r.num_contacts) << s.lambda_a, [&] {
                                                           VecX l(r.num_contacts);
-                                                          for (int i = 0; i < r.num_contacts; ++i) l(i) = s.lambda_c(ws.contacts[i].sample);
+                                                          for (int i = 0; i < r.num_contacts; ++i) l(i) = s.lambda_c(i);
                                                           return l;
                                                         }()).finished())(0)),
                 1e-8);

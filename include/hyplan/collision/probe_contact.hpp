@@ -31,6 +31,12 @@ struct ContactOptions {
   /// Keep only the contact with the smallest gap among those sharing a wall triangle
   /// (ties → smaller sample index).
   bool one_contact_per_triangle = false;
+  /// Contacts kept per sample: 1 keeps the closest wall point only; more keeps, in increasing
+  /// distance, the closest point of each wall side whose normal is at least `side_angle` away from
+  /// those already kept (a probe in a narrow lumen touches the wall on several sides: one contact
+  /// per sample would let the frame push the probe through the side it does not see).
+  int max_per_sample = 1;
+  double side_angle = 1.0471975511965976;  ///< [rad] (60°)
 };
 
 struct Contact {

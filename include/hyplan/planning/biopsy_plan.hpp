@@ -63,6 +63,7 @@ struct PlanSettings {
   double force_min = 0.0;
   double max_joint_step = 0.01;
   double rest_velocity_tol = 1e-3;
+  bool quasi_static = true;  ///< quasi-static inverse frames (FrameSettings::quasi_static)
   bool bed_search = true;
   int bed_search_evaluations = 12;
   double bed_height = 0.0, bed_height_min = -0.05, bed_height_max = 0.05;

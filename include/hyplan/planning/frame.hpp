@@ -56,7 +56,8 @@ struct CoupledState {
   ArmState arm;
   TissueState tissue;
   VecX lambda_a;  ///< previous frame's actuator forces (warm start / QPCC initial guess)
-  VecX lambda_c;  ///< previous frame's contact forces, by probe sample (size #samples)
+  VecX lambda_c;  ///< previous frame's contact forces, one per entry of `contacts`
+  std::vector<Contact> contacts;  ///< previous frame's contacts (warm start by sample and side)
 };
 
 CoupledState initial_coupled_state(const CoupledSystem& sys);
@@ -73,6 +74,11 @@ struct EffectorTask {
 struct FrameSettings {
   double h = 0.01;
   bool inverse = false;           ///< false: joints prescribed (direct); true: QPCC (inverse)
+  /// Quasi-static frames (paper §II-A: "in the case of a quasi-static calculation, the state is
+  /// given by the position alone"): velocities are zeroed at the start of the frame, so each frame
+  /// is one backward-Euler step from rest — the mass acts as a proximal term and no momentum is
+  /// carried into the contacts. The planner uses it; the direct simulation does not.
+  bool quasi_static = false;
   VecX q_target;                  ///< direct: joint coordinates at the end of the frame
   double max_joint_step = 0.01;   ///< inverse: |Δq_r| per frame [rad]
   VecX q_lower, q_upper;          ///< inverse: joint limits (empty: the URDF's)
@@ -96,6 +102,9 @@ struct FrameReport {
   int pivots = 0;
   double gs_residual = 0;
   bool goal_reached = false;     ///< QPCC: objective reached ~0
+  /// 0: contacts solved as δ_c ≥ 0; 1: existing penetration only held, not removed; 2: free-motion
+  /// penetration held (see step_frame).
+  int penetration_relaxed = 0;
   double t_assembly_ms = 0, t_factor_ms = 0, t_free_ms = 0, t_collision_ms = 0, t_w_ms = 0,
          t_solve_ms = 0, t_correction_ms = 0;
 };

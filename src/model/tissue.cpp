@@ -66,6 +66,67 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
     const SpMat Mv = mass_matrix(vol_fem_.back(), vol_assembler_.back());
     M_p_ = M_p_ + SpMat(B.transpose() * Mv * B);
   }
+  // embedded elements, projected once
+  std::vector<Triplet> pt;
+  for (int k = 0; k < grid_assembler_.pattern().outerSize(); ++k)
+    for (SpMat::InnerIterator it(grid_assembler_.pattern(), k); it; ++it) pt.emplace_back(it.row(), it.col(), 0.0);
+  for (size_t v = 0; v < vol_fem_.size(); ++v) {
+    const FemModel& fm = vol_fem_[v];
+    const Eigen::SparseMatrix<double, Eigen::RowMajor, int> Wrow = vol_map_[v].weights();
+    for (int e = 0; e < fm.mesh.num_hexes(); ++e) {
+      Embedded em;
+      em.volume = static_cast<int>(v);
+      em.element = e;
+      for (int a = 0; a < 8; ++a)
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Wrow, fm.mesh.hexes(e, a)); it; ++it)
+          em.grid.push_back(static_cast<int>(it.col()));
+      std::sort(em.grid.begin(), em.grid.end());
+      em.grid.erase(std::unique(em.grid.begin(), em.grid.end()), em.grid.end());
+      const int g = static_cast<int>(em.grid.size());
+      em.W = MatX::Zero(8, g);
+      for (int a = 0; a < 8; ++a)
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Wrow, fm.mesh.hexes(e, a)); it; ++it)
+          em.W(a, std::lower_bound(em.grid.begin(), em.grid.end(), static_cast<int>(it.col())) - em.grid.begin()) += it.value();
+      MatX Bm = MatX::Zero(24, 3 * g);
+      for (int a = 0; a < 8; ++a)
+        for (int i = 0; i < g; ++i)
+          for (int c = 0; c < 3; ++c) Bm(3 * a + c, 3 * i + c) = em.W(a, i);
+      em.K = Bm.transpose() * fm.element_rest(e).K * Bm;
+      for (int i = 0; i < g; ++i)
+        for (int j = 0; j < g; ++j)
+          for (int c = 0; c < 3; ++c)
+            for (int d = 0; d < 3; ++d) pt.emplace_back(3 * em.grid[i] + c, 3 * em.grid[j] + d, 0.0);
+      embedded_.push_back(std::move(em));
+    }
+  }
+  pattern_.resize(num_dofs(), num_dofs());
+  pattern_.setFromTriplets(pt.begin(), pt.end());
+  pattern_.makeCompressed();
+  auto slot = [&](int r, int c) {
+    const int* inner = pattern_.innerIndexPtr();
+    const int* p = std::lower_bound(inner + pattern_.outerIndexPtr()[c], inner + pattern_.outerIndexPtr()[c + 1], r);
+    HYPLAN_DEMAND(*p == r);
+    return static_cast<int>(p - inner);
+  };
+  grid_slots_.resize(static_cast<size_t>(grid_fem_.mesh.num_hexes()) * 576);
+  for (int e = 0; e < grid_fem_.mesh.num_hexes(); ++e)
+    for (int j = 0; j < 24; ++j)
+      for (int i = 0; i < 24; ++i)
+        grid_slots_[static_cast<size_t>(e) * 576 + j * 24 + i] =
+            slot(3 * grid_fem_.mesh.hexes(e, i / 3) + i % 3, 3 * grid_fem_.mesh.hexes(e, j / 3) + j % 3);
+  for (int n : held_)
+    for (int c = 0; c < 3; ++c) spring_slots_.push_back(slot(3 * n + c, 3 * n + c));
+  for (Embedded& em : embedded_) {
+    const int g = static_cast<int>(em.grid.size());
+    em.slots.resize(9 * g * g);
+    for (int j = 0; j < 3 * g; ++j)
+      for (int i = 0; i < 3 * g; ++i) em.slots[j * 3 * g + i] = slot(3 * em.grid[i / 3] + i % 3, 3 * em.grid[j / 3] + j % 3);
+  }
+  // the mass on the same pattern (A_p = c₁ M_p + c₂ K_p entry by entry)
+  SpMat M = pattern_;
+  for (int k = 0; k < M_p_.outerSize(); ++k)
+    for (SpMat::InnerIterator it(M_p_, k); it; ++it) M.valuePtr()[slot(it.row(), it.col())] += it.value();
+  M_p_ = M;
 }
 
 MatX3 Tissue::to_world(ConstRef<MatX3> points_P) const {
@@ -87,30 +148,50 @@ TissueState Tissue::rest_state() const { return {p_rest_, VecX::Zero(num_dofs())
 
 TissueWorkspace Tissue::make_workspace() const {
   TissueWorkspace ws;
-  ws.K_grid = grid_assembler_.pattern();
-  ws.volume_forces.resize(vol_fem_.size());
-  ws.volume_x.resize(vol_fem_.size());
-  for (const HexAssembler& a : vol_assembler_) ws.K_vol.push_back(a.pattern());
+  ws.K_p = pattern_;
+  ws.A = pattern_;
   return ws;
 }
 
 void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
   const MatX3 P = rows(s.p);
+  // the grid: co-rotational forces and R K Rᵀ into the fixed pattern
   compute_elastic_forces(grid_fem_, P, ws.grid_forces);
-  HexAssembler::set_zero(ws.K_grid);
-  assemble_stiffness_mass(grid_fem_, ws.grid_forces.R, grid_assembler_, 1.0, 0.0, ws.K_grid);
-  ws.f = ws.grid_forces.f - K_springs_ * (s.p - p_rest_);
-  ws.K_p = ws.K_grid + K_springs_;
-  for (size_t v = 0; v < vol_fem_.size(); ++v) {
-    const SpMat& B = vol_map_[v].jacobian();
-    ws.volume_x[v] = rows(B * s.p);
-    compute_elastic_forces(vol_fem_[v], ws.volume_x[v], ws.volume_forces[v]);
-    HexAssembler::set_zero(ws.K_vol[v]);
-    assemble_stiffness_mass(vol_fem_[v], ws.volume_forces[v].R, vol_assembler_[v], 1.0, 0.0,
-                            ws.K_vol[v]);
-    ws.f += B.transpose() * ws.volume_forces[v].f;
-    ws.K_p = ws.K_p + SpMat(B.transpose() * ws.K_vol[v] * B);
+  HexAssembler::set_zero(ws.K_p);
+  double* val = ws.K_p.valuePtr();
+  for (int e = 0; e < grid_fem_.mesh.num_hexes(); ++e) {
+    const Matrix24d Ke = corotational_stiffness(grid_fem_.element_rest(e), ws.grid_forces.R[e]);
+    const int* sl = grid_slots_.data() + static_cast<size_t>(e) * 576;
+    for (int j = 0; j < 24; ++j)
+      for (int i = 0; i < 24; ++i) val[sl[j * 24 + i]] += Ke(i, j);
+  }
+  // springs
+  ws.f = ws.grid_forces.f;
+  for (size_t k = 0; k < held_.size(); ++k)
+    for (int c = 0; c < 3; ++c) {
+      const int d = 3 * held_[k] + c;
+      ws.f(d) -= params_.spring_stiffness * (s.p(d) - p_rest_(d));
+      val[spring_slots_[3 * k + c]] += params_.spring_stiffness;
+    }
+  // embedded organ elements (eq. 10: Bᵀ f and Bᵀ K B, through the precomputed projections)
+  for (const Embedded& em : embedded_) {
+    const FemModel& fm = vol_fem_[em.volume];
+    const int g = static_cast<int>(em.grid.size());
+    Matrix83d x = Matrix83d::Zero();
+    for (int a = 0; a < 8; ++a)
+      for (int i = 0; i < g; ++i) x.row(a) += em.W(a, i) * P.row(em.grid[i]);
+    const HexRestData& rest = fm.element_rest(em.element);
+    const Mat3 R = hex_rotation(rest, x, fm.options.rotation);
+    const Vector24d fe = corotational_force(rest, fm.X[em.element], x, R);
+    for (int a = 0; a < 8; ++a)
+      for (int i = 0; i < g; ++i) ws.f.segment<3>(3 * em.grid[i]) += em.W(a, i) * fe.segment<3>(3 * a);
+    for (int jb = 0; jb < g; ++jb)
+      for (int ib = 0; ib < g; ++ib) {
+        const Mat3 blk = R * em.K.block<3, 3>(3 * ib, 3 * jb) * R.transpose();
+        for (int d = 0; d < 3; ++d)
+          for (int c = 0; c < 3; ++c) val[em.slots[(3 * jb + d) * 3 * g + 3 * ib + c]] += blk(c, d);
+      }
   }
 }
 
@@ -120,7 +201,9 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
   const double c2 = h * beta + h * h;
-  ws.A = (1 + h * alpha) * M_p_ + c2 * ws.K_p;
+  const int nnz = static_cast<int>(pattern_.nonZeros());
+  for (int k = 0; k < nnz; ++k)
+    ws.A.valuePtr()[k] = (1 + h * alpha) * M_p_.valuePtr()[k] + c2 * ws.K_p.valuePtr()[k];
   ws.b = h * ws.f - (h * alpha) * (M_p_ * s.v) - c2 * (ws.K_p * s.v);
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   StatusReport st = ws.chol.compute(ws.A);

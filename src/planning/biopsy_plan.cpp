@@ -68,6 +68,7 @@ FrameSettings inverse_settings(const PlanModel& m, const PlanSettings& s) {
   f.force_max = s.force_max;
   f.force_min = s.force_min;
   f.epsilon = s.epsilon;
+  f.joint_motion_weight = s.joint_motion_weight;
   return f;
 }
 
@@ -172,12 +173,13 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
     }
     record(r, f, ms);
     if (std::getenv("HYPLAN_DEBUG_FRAMES"))
-      std::fprintf(stderr, "  align %d: contacts %d min_gap %.3e sumF %.3f err %.3e pred %.3e %s\n", frame,
+      std::fprintf(stderr, "  align %d: contacts %d min_gap %.3e sumF %.3f err %.3e pred %.3e %s | asm %.2f free %.2f col %.2f W %.2f solve %.2f corr %.2f\n", frame,
                    f.num_contacts, f.min_gap, f.contact_force_sum, f.effector_error,
-                   f.effector_error_predicted, f.solver_status.c_str());
+                   f.effector_error_predicted, f.solver_status.c_str(), f.t_assembly_ms, f.t_free_ms, f.t_collision_ms, f.t_w_ms, f.t_solve_ms, f.t_correction_ms);
     if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
     effector_rows(m.sys, state, task, de, Hq, Hp);
     r.final_error = de.norm();
+    if (std::getenv("HYPLAN_DEBUG_FRAMES")) std::fprintf(stderr, "    err %.3e qd %.3e\n", r.final_error, max_joint_speed(state));
     if (r.final_error <= s.alignment_tolerance && max_joint_speed(state) <= s.rest_velocity_tol) {
       r.status = "converged";
       break;

@@ -293,6 +293,16 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     const VecX qhi = set.q_upper.size() == k ? set.q_upper : arm.params().chain.upper_limits();
     pb.delta_a_lo = (s.arm.q_r.array() - set.max_joint_step).max(qlo.array());
     pb.delta_a_hi = (s.arm.q_r.array() + set.max_joint_step).min(qhi.array());
+    if (set.joint_motion_weight > 0) {
+      // secondary objective rows w (δ_a − q_r), δ_a = W_a λ + δ⁰_a
+      const double w = set.joint_motion_weight;
+      MatX We(e + k, nl);
+      We << pb.W_e, w * pb.W_a;
+      VecX de0(e + k);
+      de0 << pb.delta0_e, w * (pb.delta0_a - s.arm.q_r);
+      pb.W_e = We;
+      pb.delta0_e = de0;
+    }
     pb.F_max = set.force_max;
     pb.F_min = set.force_min;
     pb.epsilon = set.epsilon;

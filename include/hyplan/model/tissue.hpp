@@ -49,11 +49,7 @@ struct TissueState {
 
 struct TissueWorkspace {
   FemForces grid_forces;
-  std::vector<FemForces> volume_forces;
-  std::vector<MatX3> volume_x;  ///< embedded volume node positions (x = B p)
-  SpMat K_grid;                 ///< grid-node-space K⁺ of the grid elements
-  std::vector<SpMat> K_vol;     ///< per volume, its node-space K⁺
-  SpMat K_p;                    ///< total projected stiffness incl. springs
+  SpMat K_p;                    ///< total projected stiffness incl. springs (fixed pattern)
   SpMat A;
   VecX f;                       ///< total internal force (3G)
   VecX b;
@@ -104,8 +100,23 @@ class Tissue {
   std::vector<HexAssembler> vol_assembler_;
   std::vector<int> held_;
   VecX p_rest_;
-  SpMat M_p_;          ///< projected mass (constant)
+  SpMat M_p_;          ///< projected mass (constant), on the pattern of K_p
   SpMat K_springs_;    ///< diagonal spring stiffness (constant)
+  SpMat pattern_;      ///< pattern of K_p and A_p: grid elements ∪ embedded elements ∪ springs
+  std::vector<int> grid_slots_;    // 576 per grid element: value index in pattern_
+  std::vector<int> spring_slots_;  // per held dof
+  /// An embedded (organ) element projected once on the grid nodes it touches: with B_e = W_e ⊗ I₃
+  /// (8 element nodes × g grid nodes), B_eᵀ R K_e Rᵀ B_e = R_g (B_eᵀ K_e B_e) R_gᵀ for the
+  /// block-diagonal rotation, so the projected rest stiffness is precomputed and only rotated
+  /// per frame (no sparse product in the frame loop).
+  struct Embedded {
+    int volume, element;
+    std::vector<int> grid;   // touched grid nodes
+    MatX W;                  // 8 × g trilinear weights
+    MatX K;                  // 3g × 3g projected rest stiffness
+    std::vector<int> slots;  // (3g)² value indices in pattern_, column-major
+  };
+  std::vector<Embedded> embedded_;
 };
 
 }  // namespace hyplan

@@ -85,6 +85,11 @@ struct FrameSettings {
   double force_max = 5.0;         ///< Σλ_c ≤ F_max [N]
   double force_min = 0.0;         ///< Σλ_c ≥ F_min while in contact [N]
   double epsilon = 1e-3;
+  /// inverse: weight [m/rad] of extra objective rows w·(δ_a − q_r) that keep the arm still where
+  /// the effector task leaves it free (needle depth and roll, the null space of a rank-2 task);
+  /// without them the ε-energy term slides the arm along that null space frame after frame. A
+  /// joint step of 0.01 rad costs as much as 0.01·w metres of effector error. 0 disables.
+  double joint_motion_weight = 0.002;
   constraint::GsSettings gs{1e-10, 2000, 1e30};
   qp::QpccSettings qpcc;
 };

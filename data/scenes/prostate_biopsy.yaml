@@ -47,7 +47,10 @@ probe:                          # probe frame M: centre of the cylinder's last l
   radius: 0.01
   tip: [0, 0, 0.2]
   needle_origin: [0, 0, 0.2]    # the needle leaves the tip along the probe axis (DESIGN.md §2c)
-  needle_direction: [0, 0, 1]
+  # End-fire probe with a needle guide tilted 15 deg toward the anterior side (probe frame -x is
+  # world +z at the insertion pose): with the needle exactly on the probe axis the anterior targets
+  # need tilts whose wall forces exceed the 5 N cap (DESIGN.md 2c allows a tilted guide).
+  needle_direction: [-0.25881904510252074, 0, 0.9659258262890683]
   needle_max_depth: 0.08
   collision_samples: 21
 
@@ -85,7 +88,7 @@ planning:
   alignment_tolerance: 1e-4
   insertion_frame_cap: 400
   alignment_frame_cap: 400
-  epsilon: 1e-3
+  epsilon: 1e-5                 # energy weight; 1e-3 (DESIGN default) leaves a 0.1-0.2 mm bias at the force cap
   w_rot: 0.05                   # [m/rad]
   force_max: 5.0                # [N], cap on the sum of contact forces, every frame
   bed_search: true

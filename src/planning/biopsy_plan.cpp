@@ -153,11 +153,13 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
   EffectorTask task;
   task.kind = EffectorTask::Kind::needle_line;
   task.target = &m.targets[target].map;
+  task.preferred_depth = 0.5 * m.arm->params().probe.needle_max_depth;
   r.status = "frame_cap";
   VecX de;
   MatX Hq, Hp;
   effector_rows(m.sys, state, task, de, Hq, Hp);
-  r.final_error = de.norm();
+  r.final_error = de.head(3).norm();
+  int held = 0;
   for (int frame = 0; frame < s.alignment_frame_cap; ++frame) {
     if (interrupted(o)) {
       r.status = "interrupted";
@@ -172,15 +174,14 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
       break;
     }
     record(r, f, ms);
-    if (std::getenv("HYPLAN_DEBUG_FRAMES"))
-      std::fprintf(stderr, "  align %d: contacts %d min_gap %.3e sumF %.3f err %.3e pred %.3e %s | asm %.2f free %.2f col %.2f W %.2f solve %.2f corr %.2f\n", frame,
-                   f.num_contacts, f.min_gap, f.contact_force_sum, f.effector_error,
-                   f.effector_error_predicted, f.solver_status.c_str(), f.t_assembly_ms, f.t_free_ms, f.t_collision_ms, f.t_w_ms, f.t_solve_ms, f.t_correction_ms);
     if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
     effector_rows(m.sys, state, task, de, Hq, Hp);
-    r.final_error = de.norm();
-    if (std::getenv("HYPLAN_DEBUG_FRAMES")) std::fprintf(stderr, "    err %.3e qd %.3e\n", r.final_error, max_joint_speed(state));
-    if (r.final_error <= s.alignment_tolerance && max_joint_speed(state) <= s.rest_velocity_tol) {
+    r.final_error = de.head(3).norm();
+    // converged: within tolerance and at rest, or within tolerance for 10 frames in a row (the
+    // arm can keep moving in the null space of the rank-2 needle task: depth and roll are free)
+    held = r.final_error <= s.alignment_tolerance ? held + 1 : 0;
+    if (r.final_error <= s.alignment_tolerance &&
+        (max_joint_speed(state) <= s.rest_velocity_tol || held >= 10)) {
       r.status = "converged";
       break;
     }

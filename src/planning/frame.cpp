@@ -145,16 +145,33 @@ void effector_rows(const CoupledSystem& sys, const CoupledState& s, const Effect
     const Vec3 r = t - o;
     const double sd = d.dot(r);
     const Mat3 P = Mat3::Identity() - d * d.transpose();
-    delta = P * r;
-    Hq.setZero(3, nq);
+    const int rows = task.depth_weight > 0 ? 4 : 3;
+    delta.resize(rows);
+    delta.head<3>() = P * r;
+    Hq.setZero(rows, nq);
     Hq.block<3, 3>(0, k0) = -P;
     Hq.block<3, 3>(0, k0 + 3) = P * skew(a_o) + sd * skew(d) - d * d.cross(r).transpose();
-    Hp = P * MatX(task.target->jacobian());
+    const MatX Bt = MatX(task.target->jacobian());
+    Hp.setZero(rows, np);
+    Hp.topRows(3) = P * Bt;
+    if (rows == 4) {
+      // ds = (ω×d)·r + dᵀ(dt − v − ω×a_o)
+      const double w = task.depth_weight;
+      delta(3) = w * (sd - task.preferred_depth);
+      Hq.block<1, 3>(3, k0) = -w * d.transpose();
+      Hq.block<1, 3>(3, k0 + 3) = w * (d.cross(r) + d.cross(a_o)).transpose();
+      Hp.row(3) = w * d.transpose() * Bt;
+    }
   } else {
     delta.resize(0);
     Hq.resize(0, nq);
     Hp.resize(0, np);
   }
+}
+
+int effector_error_rows(const EffectorTask& task) {
+  return task.kind == EffectorTask::Kind::tip_pose ? 6
+         : task.kind == EffectorTask::Kind::needle_line ? 3 : 0;
 }
 
 FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSettings& set,
@@ -207,7 +224,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   effector_rows(sys, s, task, de, Heq, Hep);
   const int e = static_cast<int>(de.size());
   rep.num_effector_rows = e;
-  rep.effector_error = de.norm();
+  const int eerr = std::min<int>(effector_error_rows(task), static_cast<int>(de.size()));
+  rep.effector_error = de.head(eerr).norm();
   const int m = k + c + e;
   ws.Hq.setZero(m, nq);
   ws.Hp.setZero(m, np);
@@ -334,15 +352,6 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     rep.solver_iterations = r.qp_iterations;
     rep.pivots = r.pivots;
     rep.goal_reached = r.goal_reached;
-    if (!r.feasible && std::getenv("HYPLAN_DEBUG_QPCC")) {
-      std::fprintf(stderr, "QPCC infeasible: k %d c %d e %d\n", k, c, e);
-      for (int j = 0; j < c; ++j)
-        std::fprintf(stderr, "  contact %d sample %d gap_begin %.4e delta0 %.4e Wjj %.4e\n", j,
-                     ws.contacts[j].sample, ws.contacts[j].gap, pb.delta0_c(j), ws.W(k + j, k + j));
-      for (int i = 0; i < k; ++i)
-        std::fprintf(stderr, "  act %d delta0 %.5f lo %.5f hi %.5f Waa %.3e\n", i, pb.delta0_a(i),
-                     pb.delta_a_lo(i), pb.delta_a_hi(i), ws.W(i, i));
-    }
     if (!r.feasible) {
       rep.status = {NumericStatus::invalid_input, "QPCC found no feasible point (" +
                                                       rep.solver_status + ": " + r.cause + ")"};
@@ -351,7 +360,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     lambda = r.lambda;
   }
   rep.effector_error_predicted =
-      e ? (ws.delta0.tail(e) + ws.W.block(nl, 0, e, nl) * lambda).norm() : 0.0;
+      e ? (ws.delta0.tail(e) + ws.W.block(nl, 0, e, nl) * lambda).head(eerr).norm() : 0.0;
   rep.contact_force_sum = lambda.tail(c).sum();
   rep.t_solve_ms = ms_since(t0);
 

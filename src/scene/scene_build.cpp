@@ -91,9 +91,16 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   m->sys.arm = m->arm.get();
   m->sys.tissue = m->tissue.get();
   m->sys.wall = m->wall.get();
-  m->sys.probe_samples_P =
-      capsule_samples(Vec3::Zero(), Vec3(0, 0, sc.probe.length), sc.probe.collision_samples);
-  m->sys.probe_radius = sc.probe.radius;
+  if (sc.probe.mesh.empty()) {
+    // procedural probe: a capsule, sampled along its axis, with the probe's radius
+    m->sys.probe_samples_P =
+        capsule_samples(Vec3::Zero(), Vec3(0, 0, sc.probe.length), sc.probe.collision_samples);
+    m->sys.probe_radius = sc.probe.radius;
+  } else {
+    // a probe mesh (in the probe frame, through assimp): its vertices are the contact points
+    m->sys.probe_samples_P = read_triangle_mesh(sc.probe.mesh).V;
+    m->sys.probe_radius = 0.0;
+  }
   // alarm distance: at least the farthest a probe point can travel in one frame (per-frame joint
   // step × Σ distance of the joint axes to the tip), so no contact is missed between two frames
   {

@@ -69,7 +69,15 @@ struct EffectorTask {
   SE3 X_W_goal = SE3::Identity();  ///< tip_pose: goal pose of the probe tip frame in W
   double w_rot = 0.05;             ///< tip_pose: metres per radian of the rotation rows
   const mapping::BarycentricMapping* target = nullptr;  ///< needle_line: the target (1 point)
+  /// needle_line: a 4th row depth_weight·(s − preferred_depth), s = dᵀ(t − o) the target's depth
+  /// along the needle, so the plan ends with the target within the needle's reach (the line rows
+  /// leave the depth free). 0 disables. The reported effector error is the line rows only.
+  double depth_weight = 0.03;
+  double preferred_depth = 0.04;  ///< [m]
 };
+
+/// Number of rows of δ_e that measure the task error (6 for tip_pose, 3 for needle_line).
+int effector_error_rows(const EffectorTask& task);
 
 struct FrameSettings {
   double h = 0.01;

@@ -33,6 +33,8 @@ int main(int argc, char** argv) {
   add_check(app);
   add_phantom(app);
   add_plan(app);
+  add_sweep(app);
+  add_simulate(app);
 
   try {
     app.parse(argc, argv);

@@ -179,6 +179,8 @@ fs::path make_default_layout(const std::string& name) {
   for (const char* f :
        {"rectum.stl", "prostate.stl", "bladder.stl", "pubic_bone.stl", "targets.json"})
     fs::copy_file(kScenes / "meshes" / f, root / "meshes" / f);
+  // the default scene's contact surface is the rectum's inner wall (placeholder: the same box)
+  fs::copy_file(kScenes / "meshes" / "rectum.stl", root / "meshes" / "rectum_wall.stl");
   return root;
 }
 

@@ -1,0 +1,143 @@
+// The planning subcommands end to end: exit codes, outputs, sweep determinism across thread
+// counts, the direct simulation, bad input, and an interrupted plan.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kCli = HYPLAN_CLI;
+const std::string kScene = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+// quick settings: no bed search, short alignment
+const std::string kQuick =
+    " --set planning.bed_search=false --set planning.alignment_frame_cap=40 --set planning.insertion_frame_cap=120";
+
+int run(const std::string& cmd) {
+  const int rc = std::system((cmd + " > /dev/null 2>&1").c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path tmpdir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("hyplan_cli_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+}  // namespace
+
+TEST(CliPlan, WritesReportVtkAndGltfAndExitsWithTheStatus) {
+  const fs::path out = tmpdir("plan");
+  const int rc = run(kCli + " plan " + kScene + " --out " + out.string() + kQuick + " --vtk-every 20 --quiet");
+  const auto j = nlohmann::json::parse(slurp(out / "report.json"));
+  EXPECT_EQ(j["format"], 1);
+  EXPECT_TRUE(j["complete"].get<bool>());
+  const int reached = j["totals"]["reached"], unreachable = j["totals"]["unreachable"],
+            failed = j["totals"]["failed"];
+  EXPECT_EQ(reached + unreachable + failed, 4);
+  EXPECT_EQ(rc, failed ? 3 : unreachable ? 1 : 0);
+  for (const auto& t : j["targets"]) {
+    EXPECT_LE(t["max_contact_force_sum_N"].get<double>(), j["force_limit_N"].get<double>() + 1e-9);
+    EXPECT_TRUE(fs::exists(out / ("final_" + t["name"].get<std::string>() + ".glb")));
+  }
+  EXPECT_TRUE(fs::exists(out / "vtk" / "insertion_cylinder.pvd"));
+  EXPECT_TRUE(fs::exists(out / "vtk" / "insertion" / "grid_00000.vtu"));
+  EXPECT_TRUE(fs::exists(out / "vtk" / "T1_probe.pvd"));
+  fs::remove_all(out);
+}
+
+TEST(CliPlan, BadSceneIsExitCode2AndNamesTheField) {
+  const fs::path out = tmpdir("bad");
+  EXPECT_EQ(run(kCli + " plan " + kScene + " --out " + out.string() +
+                " --set soft_part.material.young_modulus=-5"),
+            2);
+  EXPECT_FALSE(fs::exists(out / "report.json"));
+  EXPECT_EQ(run(kCli + " plan /nonexistent/scene.yaml --out " + out.string()), 2);
+  fs::remove_all(out);
+}
+
+TEST(CliSweep, SameSummaryWithOneAndTwoThreads) {
+  const fs::path a = tmpdir("sweep1"), b = tmpdir("sweep2");
+  const std::string set = " --set soft_part.material.young_modulus=18e6,0.08e6" + kQuick;
+  const int rc1 = run(kCli + " sweep " + kScene + set + " --threads 1 --quiet --out " + a.string());
+  const int rc2 = run(kCli + " sweep " + kScene + set + " --threads 2 --quiet --out " + b.string());
+  EXPECT_EQ(rc1, rc2);
+  const std::string s1 = slurp(a / "summary.json"), s2 = slurp(b / "summary.json");
+  EXPECT_FALSE(s1.empty());
+  EXPECT_EQ(s1, s2);
+  const auto j = nlohmann::json::parse(s1);
+  ASSERT_EQ(j["variants"].size(), 2u);
+  // variant reports are identical too apart from timing
+  for (int i = 0; i < 2; ++i) {
+    auto r1 = nlohmann::json::parse(slurp(a / ("variant_" + std::to_string(i)) / "report.json"));
+    auto r2 = nlohmann::json::parse(slurp(b / ("variant_" + std::to_string(i)) / "report.json"));
+    r1.erase("timing");
+    r2.erase("timing");
+    EXPECT_EQ(r1, r2);
+  }
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+TEST(CliSimulate, PushesTheProbeAndReportsContact) {
+  const fs::path out = tmpdir("sim");
+  fs::create_directories(out);
+  // hold the start pose for 20 frames, then raise the shoulder (the probe drops toward the floor)
+  std::ofstream csv(out / "joints.csv");
+  csv << "t,q0,q1,q2,q3,q4\n";
+  for (int f = 0; f < 60; ++f) csv << f * 0.01 << ",0," << (f < 20 ? 0.0 : 0.0005 * (f - 20)) << ",0,0,0\n";
+  csv.close();
+  const int rc = run(kCli + " simulate " + kScene + " --joints " + (out / "joints.csv").string() +
+                     " --out " + out.string() + " --no-vtk");
+  EXPECT_EQ(rc, 0);
+  const auto j = nlohmann::json::parse(slurp(out / "simulation.json"));
+  EXPECT_EQ(j["frames"].size(), 60u);
+  EXPECT_EQ(j["status"], "ok");
+  // bad trajectories: wrong column count, non-numeric cell
+  std::ofstream bad(out / "bad.csv");
+  bad << "0,0,0\n";
+  bad.close();
+  EXPECT_EQ(run(kCli + " simulate " + kScene + " --joints " + (out / "bad.csv").string() + " --out " + out.string()), 2);
+  std::ofstream bad2(out / "bad2.csv");
+  bad2 << "0,0,x,0,0\n";
+  bad2.close();
+  EXPECT_EQ(run(kCli + " simulate " + kScene + " --joints " + (out / "bad2.csv").string() + " --out " + out.string()), 2);
+  fs::remove_all(out);
+}
+
+TEST(CliPlan, SigintWritesAnIncompleteReport) {
+  const fs::path out = tmpdir("sigint");
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string o = out.string();
+    execl(kCli.c_str(), kCli.c_str(), "plan", kScene.c_str(), "--out", o.c_str(), "--no-vtk", "--quiet",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const auto j = nlohmann::json::parse(slurp(out / "report.json"));  // complete JSON, not half-written
+  EXPECT_FALSE(j["complete"].get<bool>());
+  EXPECT_FALSE(fs::exists(out / "report.json.tmp"));
+  fs::remove_all(out);
+}

@@ -56,3 +56,26 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
   EXPECT_FALSE(j.contains("timing"));
   EXPECT_EQ(j["totals"]["reached"], 4);
 }
+
+// The paper's Fig. 9 design study: the same plan with the 18 MPa and 0.08 MPa cylinders.
+class BiopsyPlanModulus : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(BiopsyPlanModulus, ReachesEveryTargetWithinTheForceCap) {
+  const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+  const scene::SceneSpec sc =
+      scene::load_scene(path, {std::string("soft_part.material.young_modulus=") + GetParam()});
+  const scene::SceneAssets assets = scene::load_scene_assets(sc);
+  const PlanReport r = run_biopsy_plan(
+      [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, scene::plan_settings(sc));
+  ASSERT_EQ(r.targets.size(), 4u);
+  for (const TargetReport& t : r.targets) {
+    std::printf("  E %s: %s %s, alignment %.3e m, bed %+.4f m, max sum F %.4f N\n", GetParam(),
+                t.name.c_str(), t.status.c_str(), t.alignment_error, t.bed_height,
+                t.max_contact_force_sum);
+    EXPECT_EQ(t.status, "reached") << t.name << ": " << t.cause;
+    EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9);
+    EXPECT_LE(t.alignment_error, 1e-4) << t.name;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(PaperFig9, BiopsyPlanModulus, ::testing::Values("18e6", "0.08e6"));

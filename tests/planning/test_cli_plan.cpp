@@ -94,10 +94,10 @@ TEST(CliSweep, SameSummaryWithOneAndTwoThreads) {
   fs::remove_all(b);
 }
 
-TEST(CliSimulate, PushesTheProbeAndReportsContact) {
+TEST(CliSimulate, FollowsTheTrajectoryAndRejectsBadFiles) {
   const fs::path out = tmpdir("sim");
   fs::create_directories(out);
-  // hold the start pose for 20 frames, then raise the shoulder (the probe drops toward the floor)
+  // hold the start pose for 20 frames, then move the shoulder (the probe is still outside the body)
   std::ofstream csv(out / "joints.csv");
   csv << "t,q0,q1,q2,q3,q4\n";
   for (int f = 0; f < 60; ++f) csv << f * 0.01 << ",0," << (f < 20 ? 0.0 : 0.0005 * (f - 20)) << ",0,0,0\n";
@@ -108,6 +108,10 @@ TEST(CliSimulate, PushesTheProbeAndReportsContact) {
   const auto j = nlohmann::json::parse(slurp(out / "simulation.json"));
   EXPECT_EQ(j["frames"].size(), 60u);
   EXPECT_EQ(j["status"], "ok");
+  // the joints follow the prescribed trajectory (actuator equality rows)
+  const auto& last = j["frames"].back()["joints_rad"];
+  EXPECT_NEAR(last[1].get<double>(), 0.0005 * 39, 1e-9);
+  EXPECT_NEAR(last[0].get<double>(), 0.0, 1e-9);
   // bad trajectories: wrong column count, non-numeric cell
   std::ofstream bad(out / "bad.csv");
   bad << "0,0,0\n";

@@ -278,6 +278,8 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
     TargetReport t;
     t.name = m->targets[ti].name;
     t.center_P = m->targets[ti].center_P;
+    t.center_image = m->targets[ti].center_image;
+    t.image_frame = m->targets[ti].image_frame;
     t.radius = m->targets[ti].radius;
     t.insertion = rep.insertion;
     if (interrupted(o) || rep.insertion.status == "interrupted") {
@@ -360,6 +362,8 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
         t = cache[*best_hit];
         t.name = m->targets[ti].name;
         t.center_P = m->targets[ti].center_P;
+        t.center_image = m->targets[ti].center_image;
+        t.image_frame = m->targets[ti].image_frame;
         t.radius = m->targets[ti].radius;
       }
       t.bed_search = search;
@@ -445,6 +449,8 @@ std::string report_to_json(const PlanReport& r, const std::string& scene_path, b
     o["status"] = t.status;
     if (!t.cause.empty()) o["cause"] = t.cause;
     o["center_P_m"] = vec3(t.center_P);
+    o["center_image"] = vec3(t.center_image);
+    o["image_frame"] = t.image_frame;
     o["radius_m"] = t.radius;
     o["alignment_error_m"] = t.alignment_error;
     o["needle_hit"] = t.needle.hit;

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "hyplan/core/check.hpp"
+#include "hyplan/scene/image_frame.hpp"
 #include "hyplan/scene/voxelize.hpp"
 
 namespace hyplan::scene {
@@ -11,7 +12,7 @@ SceneAssets load_scene_assets(const SceneSpec& sc) {
   SceneAssets a;
   a.chain = kinematics::load_serial_chain(sc.robot.urdf, sc.robot.base_link, sc.robot.tip_link);
   for (const OrganSpec& o : sc.patient.organs) {
-    a.organ_meshes.push_back(read_triangle_mesh(o.mesh));
+    a.organ_meshes.push_back(read_mesh_in_patient_frame(o.mesh, sc.patient.image));
     if (o.role == "prostate" || o.role == "bone")
       a.organ_volumes.push_back(voxelize_closed_surface(a.organ_meshes.back(),
                                                         sc.patient.prostate_voxel_size,
@@ -86,7 +87,8 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   for (const TargetSpec& t : sc.targets) {
     MatX3 c(1, 3);
     c.row(0) = t.center_P.transpose();
-    m->targets.push_back({t.name, t.center_P, t.radius, m->tissue->embed(c, "targets." + t.name)});
+    m->targets.push_back({t.name, t.center_P, t.radius, m->tissue->embed(c, "targets." + t.name),
+                          patient_to_image(pa.image, t.center_P), image_frame_label(pa.image)});
   }
   m->sys.arm = m->arm.get();
   m->sys.tissue = m->tissue.get();

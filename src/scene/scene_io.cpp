@@ -20,6 +20,8 @@
 #include "hyplan/core/check.hpp"
 #include "hyplan/core/se3.hpp"
 #include "hyplan/kinematics/serial_chain.hpp"
+#include "hyplan/scene/image_frame.hpp"
+#include "hyplan/scene/markups.hpp"
 
 namespace hyplan::scene {
 
@@ -532,9 +534,40 @@ std::string fmt_vec(const Vec3& v) {
 PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
   MapReader m(
       c, n, "patient",
-      {"grid_min", "grid_max", "grid_nodes", "tissue", "damping", "fixed_sides", "spring_stiffness",
-       "organs", "bed_height", "bed_height_min", "bed_height_max", "prostate_voxel_size"});
+      {"grid_min", "grid_max", "grid_margin", "grid_nodes", "tissue", "damping", "fixed_sides",
+       "spring_stiffness", "organs", "bed_height", "bed_height_min", "bed_height_max",
+       "prostate_voxel_size", "image_units", "image_coordinates", "image_to_patient"});
   PatientSpec p;
+
+  // the image frame of the organ meshes (and of markups targets)
+  p.image.units = m.string("image_units", p.image.units);
+  if (p.image.units != "m" && p.image.units != "mm")
+    fail(c, m.get("image_units"), m.sub("image_units"), "expected m or mm, got " + p.image.units);
+  p.image.coordinates = m.string("image_coordinates", p.image.coordinates);
+  if (p.image.coordinates != "LPS" && p.image.coordinates != "RAS" && p.image.coordinates != "P")
+    fail(c, m.get("image_coordinates"), m.sub("image_coordinates"),
+         "expected LPS, RAS or P (already the patient frame), got " + p.image.coordinates);
+  if (m.has("image_to_patient"))
+    p.image.X_PI = read_pose(c, m.get("image_to_patient"), m.sub("image_to_patient"));
+  else if (p.image.coordinates != "P")
+    fail(c, m.node(), m.sub("image_to_patient"),
+         "expected the pose of the image frame in P ({position: [m], rpy|quaternion|rotation}) "
+         "with image_coordinates " +
+             p.image.coordinates + ", got nothing (required field missing)");
+
+  // the grid box: given, or derived from the organs below
+  const bool derive_grid = !m.has("grid_min") && !m.has("grid_max");
+  if (m.has("grid_min") != m.has("grid_max"))
+    fail(c, m.has("grid_min") ? m.get("grid_min") : m.get("grid_max"),
+         m.has("grid_min") ? m.sub("grid_max") : m.sub("grid_min"),
+         "expected both grid_min and grid_max, or neither (then the organs' bounding box plus "
+         "grid_margin), got only one");
+  if (derive_grid)
+    p.grid_margin = m.number("grid_margin", kDefaultGridMargin, kNonNegative, "a number >= 0 m");
+  if (m.has("grid_margin") && !derive_grid)
+    fail(c, m.get("grid_margin"), m.sub("grid_margin"),
+         "expected no grid_margin with an explicit grid_min/grid_max (it only sizes a derived "
+         "grid), got one");
   p.grid_min = m.vec3("grid_min", p.grid_min, "[m] in the patient frame");
   p.grid_max = m.vec3("grid_max", p.grid_max, "[m] in the patient frame");
   if (!(p.grid_max.array() > p.grid_min.array()).all())
@@ -637,6 +670,28 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
     fail(c, organs, m.sub("organs"),
          "expected exactly one organ with role rectum (the contact surface), got " +
              std::to_string(rectums));
+  if (derive_grid) {
+    // bounding box of every organ in P, grown by the margin
+    Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
+    for (std::size_t i = 0; i < p.organs.size(); ++i) {
+      TriangleMesh mesh;
+      try {
+        mesh = read_mesh_in_patient_frame(p.organs[i].mesh, p.image);
+      } catch (const InputError& e) {
+        fail(c, organs[i]["mesh"], index_path(m.sub("organs"), i) + ".mesh",
+             std::string("expected a readable surface mesh (to size the grid), got: ") + e.what());
+      }
+      lo = lo.cwiseMin(Vec3(mesh.V.colwise().minCoeff().transpose()));
+      hi = hi.cwiseMax(Vec3(mesh.V.colwise().maxCoeff().transpose()));
+    }
+    p.grid_min = lo - Vec3::Constant(*p.grid_margin);
+    p.grid_max = hi + Vec3::Constant(*p.grid_margin);
+    if (!(p.grid_max.array() > p.grid_min.array()).all())
+      fail(c, organs, m.sub("organs"),
+           "expected organs spanning a box of non-zero size (or a grid_margin > 0) to derive the "
+           "grid, got " +
+               fmt_vec(p.grid_min) + " .. " + fmt_vec(p.grid_max));
+  }
   return p;
 }
 
@@ -660,6 +715,42 @@ void read_target_list(const Ctx& c, const YAML::Node& list, const std::string& p
            "expected a point inside the patient grid " + fmt_vec(patient.grid_min) + " .. " +
                fmt_vec(patient.grid_max) + ", got " + fmt_vec(t.center_P));
     t.radius = m.number("radius", t.radius, kPositive, "a number > 0 m");
+    out.push_back(std::move(t));
+  }
+}
+
+/// Targets from a 3D Slicer point list: labels name them, positions go through the image frame.
+void read_markups_targets(const Ctx& c, const MapReader& m, const PatientSpec& patient,
+                          std::vector<TargetSpec>& out) {
+  const YAML::Node fn = m.get("targets_markups");
+  const std::string file =
+      m.file(fn, "targets_markups", "a 3D Slicer markups file (.mrk.json or .fcsv)");
+  const double radius = m.number("targets_radius", 0.005, kPositive, "a number > 0 m");
+  const std::string named_at =
+      " (in the targets_markups named at " + c.file +
+      (fn.Mark().line >= 0 ? ":" + std::to_string(fn.Mark().line + 1) : "") + ")";
+  MarkupPointList list;
+  try {
+    list = read_markups(file);
+  } catch (const InputError& e) {
+    throw InputError(e.what() + named_at);
+  }
+  for (const MarkupPoint& mp : list.points) {
+    const std::string what = file + ": point '" + mp.label + "'";
+    TargetSpec t;
+    t.name = mp.label;
+    try {
+      t.center_P = image_to_patient(patient.image, markup_to_image(patient.image, list, mp.position, what));
+    } catch (const InputError& e) {
+      throw InputError(e.what() + named_at);
+    }
+    t.radius = radius;
+    if (!inside_box(t.center_P, patient.grid_min, patient.grid_max))
+      throw InputError(what + ": expected a point inside the patient grid " +
+                       fmt_vec(patient.grid_min) + " .. " + fmt_vec(patient.grid_max) +
+                       " [m in P], got " + fmt_vec(t.center_P) + " (" + fmt_vec(mp.position) + " " +
+                       list.units + " " + list.coordinate_system +
+                       " in the file; check patient.image_to_patient)" + named_at);
     out.push_back(std::move(t));
   }
 }
@@ -722,7 +813,7 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
   if (!root.IsMap()) fail(c, root, "", "expected a map of scene sections, got " + describe(root));
   MapReader m(c, root, "",
               {"format", "time_step", "gravity", "robot", "soft_part", "probe", "patient",
-               "targets", "targets_file", "planning"});
+               "targets", "targets_file", "targets_markups", "targets_radius", "planning"});
   SceneSpec s;
   const YAML::Node fmt = m.required("format", "format: 1");
   if (!parse_int(fmt, s.format) || s.format != kSceneFormat)
@@ -736,16 +827,34 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
   if (m.has("probe")) s.probe = read_probe(c, m.get("probe"));
   s.patient = read_patient(c, m.required("patient", "the patient section (grid, organs, ...)"));
 
-  // targets: inline or from a targets file (the phantom generator's targets.json)
-  if (m.has("targets") == m.has("targets_file"))
-    fail(
-        c, m.has("targets") ? m.get("targets_file") : root,
-        m.has("targets") ? "targets_file" : "targets",
-        m.has("targets")
-            ? "expected either targets or targets_file, got both"
-            : "expected a list of targets or a targets_file, got nothing (required field missing)");
-  if (m.has("targets")) {
-    read_target_list(c, m.get("targets"), "targets", s.patient, s.targets);
+  // targets: inline, from a targets file (the phantom generator's targets.json) or from a 3D
+  // Slicer markups file
+  std::vector<std::string> sources;
+  for (const char* k : {"targets", "targets_file", "targets_markups"})
+    if (m.has(k)) sources.push_back(k);
+  if (sources.size() > 1)
+    fail(c, m.get(sources[1]), sources[1],
+         "expected one of targets, targets_file or targets_markups, got both " + sources[0] +
+             " and " + sources[1]);
+  if (sources.empty())
+    fail(c, root, "targets",
+         "expected a list of targets, a targets_file or a targets_markups, got nothing (required "
+         "field missing)");
+  if (m.has("targets_radius") && sources[0] != "targets_markups")
+    fail(c, m.get("targets_radius"), "targets_radius",
+         "expected targets_radius only with targets_markups (the other target sources give "
+         "each radius), got it with " +
+             sources[0]);
+  // a derived grid grows to hold the targets and waypoints: check them against it afterwards
+  PatientSpec bounds = s.patient;
+  if (s.patient.grid_margin) {
+    bounds.grid_min = Vec3::Constant(-INFINITY);
+    bounds.grid_max = Vec3::Constant(INFINITY);
+  }
+  if (sources[0] == "targets_markups") {
+    read_markups_targets(c, m, bounds, s.targets);
+  } else if (m.has("targets")) {
+    read_target_list(c, m.get("targets"), "targets", bounds, s.targets);
   } else {
     const std::string tf =
         m.file(m.get("targets_file"), "targets_file", "a targets file (JSON or YAML)");
@@ -767,10 +876,21 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
     // other top-level keys (units, provenance, ...) are the generator's business
     if (!troot.IsMap() || !troot["targets"])
       fail(tc, troot, "targets", "expected a map with a 'targets' list, got " + describe(troot));
-    read_target_list(tc, troot["targets"], "targets", s.patient, s.targets);
+    read_target_list(tc, troot["targets"], "targets", bounds, s.targets);
   }
   s.planning = read_planning(
-      c, m.required("planning", "the planning section (insertion_waypoints, ...)"), s.patient);
+      c, m.required("planning", "the planning section (insertion_waypoints, ...)"), bounds);
+  if (s.patient.grid_margin) {
+    // targets and inner waypoints lie in the organs in any sensible scene; this only makes sure
+    const Vec3 margin = Vec3::Constant(*s.patient.grid_margin);
+    auto grow = [&](const Vec3& p) {
+      s.patient.grid_min = s.patient.grid_min.cwiseMin(Vec3(p - margin));
+      s.patient.grid_max = s.patient.grid_max.cwiseMax(Vec3(p + margin));
+    };
+    for (const TargetSpec& t : s.targets) grow(t.center_P);
+    for (std::size_t i = 1; i < s.planning.insertion_waypoints.size(); ++i)
+      grow(s.planning.insertion_waypoints[i].X_PG.translation());
+  }
   return s;
 }
 
@@ -847,12 +967,13 @@ SceneSpec parse_root(Ctx& c, YAML::Node root, const std::vector<std::string>& ov
   for (const std::string& o : overrides) {
     if (!root.IsMap()) break;  // read_scene reports it
     // targets read from a targets_file are not in this tree: say so rather than "got both"
-    if ((o.rfind("targets.", 0) == 0 || o.rfind("targets=", 0) == 0) &&
-        std::as_const(root)["targets_file"] && !std::as_const(root)["targets"])
-      throw InputError(
-          c.file + ": --set " + o +
-          ": targets: expected inline targets to override, got a scene that reads them "
-          "from targets_file (override targets_file, or list the targets inline)");
+    for (const char* src : {"targets_file", "targets_markups"})
+      if ((o.rfind("targets.", 0) == 0 || o.rfind("targets=", 0) == 0) &&
+          std::as_const(root)[src] && !std::as_const(root)["targets"])
+        throw InputError(c.file + ": --set " + o +
+                         ": targets: expected inline targets to override, got a scene that reads "
+                         "them from " +
+                         src + " (override " + src + ", or list the targets inline)");
     apply_override(c, root, o);
   }
   return read_scene(c, root);
@@ -966,8 +1087,18 @@ std::string scene_to_yaml(const SceneSpec& s) {
     << "  collision_samples: " << p.collision_samples << "\n";
   const PatientSpec& pa = s.patient;
   o << "patient:\n"
-    << "  grid_min: " << list(pa.grid_min) << "\n"
-    << "  grid_max: " << list(pa.grid_max) << "\n"
+    << "  image_units: " << pa.image.units << "\n"
+    << "  image_coordinates: " << pa.image.coordinates << "\n"
+    << "  image_to_patient: " << pose(pa.image.X_PI) << "\n"
+    ;
+  // a derived grid box is derived again on reading (same meshes, same box, bit for bit)
+  if (pa.grid_margin)
+    o << "  grid_margin: " << num(*pa.grid_margin) << "   # grid box derived from the organs: "
+      << list(pa.grid_min) << " .. " << list(pa.grid_max) << "\n";
+  else
+    o << "  grid_min: " << list(pa.grid_min) << "\n"
+      << "  grid_max: " << list(pa.grid_max) << "\n";
+  o
     << "  grid_nodes: [" << pa.grid_nodes[0] << ", " << pa.grid_nodes[1] << ", " << pa.grid_nodes[2]
     << "]\n"
     << "  tissue: " << material(pa.tissue) << "\n"

@@ -33,6 +33,8 @@ struct PlanTarget {
   Vec3 center_P;
   double radius = 0.005;
   mapping::BarycentricMapping map;  ///< the centre on the grid
+  Vec3 center_image = Vec3::Zero();  ///< the centre in the scene's image frame (its units, axes)
+  std::string image_frame = "P m";   ///< that frame's name, e.g. "LPS mm"
 };
 
 /// Everything one plan at one bed height needs (built by the scene module).
@@ -115,6 +117,8 @@ struct TargetReport {
   std::string status;  ///< "reached", "unreachable", "failed"
   std::string cause;
   Vec3 center_P = Vec3::Zero();
+  Vec3 center_image = Vec3::Zero();  ///< PlanTarget::center_image
+  std::string image_frame;           ///< PlanTarget::image_frame
   double radius = 0;
   double bed_height = 0;       ///< offset from nominal [m]
   double alignment_error = 0;  ///< ‖δ_e‖ at the end of step 2 [m]

@@ -31,6 +31,10 @@ namespace hyplan::scene {
 /// The only scene-file format version this library reads.
 inline constexpr int kSceneFormat = 1;
 
+/// Margin around the organs' bounding box of a derived patient grid [m] (PatientSpec::grid_min):
+/// 2 cm, about the default scene's clearance around its organs.
+inline constexpr double kDefaultGridMargin = 0.02;
+
 /// The rigid arm.
 struct RobotSpec {
   std::string urdf;                     ///< absolute path of the URDF file (resolved, exists)
@@ -77,6 +81,20 @@ struct ProbeSpec {
   int collision_samples = 21;            ///< sample points along the probe axis, ≥ 2
 };
 
+/// How the scene's image data (organ meshes, markups targets) map to the patient frame P
+/// (docs/clinical-inputs.md). A point with file coordinates p (numbers as written) goes to
+///   p_I = unit_scale · A · p                      (metres, in the image frame I)
+///   p_P = X_PI · p_I = R_PI p_I + t_PI           (metres, in P)
+/// with unit_scale = 1 (m) or 1e-3 (mm) from the file's units (meshes: `units`; markups: their
+/// own coordinateUnits, mm for Slicer) and A = I, or diag(−1, −1, 1) for a markups file whose
+/// coordinate system (LPS/RAS) differs from `coordinates`. Defaults (m, P, identity) = the
+/// historical metre scene in P.
+struct ImageFrameSpec {
+  std::string units = "m";        ///< organ mesh units: "m" or "mm"
+  std::string coordinates = "P";  ///< axes of I: "LPS", "RAS" or "P" (files already in P's axes)
+  SE3 X_PI = SE3::Identity();     ///< image frame I in P; translation in metres
+};
+
 /// An organ surface mapped onto the patient grid.
 struct OrganSpec {
   std::string name;  ///< unique among organs
@@ -84,7 +102,9 @@ struct OrganSpec {
   /// volume, default E 1 kPa, ν 0.3), "bone" (voxelized volume, default E 1 GPa, ν 0.3, rigidifies
   /// the grid), "bladder" or "other" (mapped surface only, for display and reports).
   std::string role;
-  std::string mesh;  ///< absolute path of the triangle surface (STL/OBJ/PLY...), in P [m]; exists
+  /// Absolute path of the triangle surface (STL/OBJ/PLY...), in the image frame
+  /// (patient.image: units and axes, then X_PI; identity by default, i.e. P [m]); exists.
+  std::string mesh;
   /// Volume material for the "prostate" and "bone" roles (defaults above); unset for the others
   /// (giving one for a surface-only role is an error).
   std::optional<Material> material;
@@ -92,8 +112,13 @@ struct OrganSpec {
 
 /// The deformable patient model (paper §III).
 struct PatientSpec {
-  Vec3 grid_min{-0.08, -0.08, -0.06};      ///< grid box corner in P [m]
+  /// Grid box corner in P [m]. When the scene gives neither grid_min nor grid_max, load_scene
+  /// derives both from the organ meshes' bounding box in P grown by grid_margin on every side.
+  Vec3 grid_min{-0.08, -0.08, -0.06};
   Vec3 grid_max{0.12, 0.08, 0.12};         ///< opposite corner, > grid_min component-wise
+  /// Set iff the grid box was derived (YAML grid_margin [m] ≥ 0, default kDefaultGridMargin when
+  /// grid_min and grid_max are omitted; not allowed with them).
+  std::optional<double> grid_margin;
   std::array<int, 3> grid_nodes{7, 7, 4};  ///< nodes along x, y, z, each ≥ 2 (196 nodes)
   Material tissue{5e3, 0.0, 1000.0};       ///< grid material (paper: 5 kPa, ν 0)
   RayleighDamping damping{0.1, 0.01};
@@ -107,6 +132,7 @@ struct PatientSpec {
   double bed_height_min = -0.05;       ///< allowed range for the bed search [m]:
   double bed_height_max = 0.05;        ///<   min ≤ bed_height ≤ max, min < max
   double prostate_voxel_size = 0.004;  ///< edge of the prostate/bone voxel hexahedra [m] > 0
+  ImageFrameSpec image;  ///< YAML: image_units, image_coordinates, image_to_patient
 };
 
 /// A lesion to sample.

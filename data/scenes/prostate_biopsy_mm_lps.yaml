@@ -1,0 +1,90 @@
+# hyplan clinical-input example: the default scene (prostate_biopsy.yaml) with its organs and
+# lesions given the way a segmentation in 3D Slicer gives them: surface meshes in millimetres in the
+# image's LPS coordinates (../clinical/phantom_mm_lps/*.stl) and the lesions as a Slicer markups
+# point list (lesions.mrk.json, LPS, mm). Walk-through: docs/clinical-inputs.md.
+#
+# The files are the phantom of ../meshes/ exported with  p_I = R_IP p_P + t_IP  (metres, then x1000):
+#   R_IP = [[0, -1, 0], [0, 0, -1], [1, 0, 0]]   (P's x = superior, y = right, z = anterior
+#                                                  written in L, P, S)
+#   t_IP = [0.0025, 0.041, -0.118] m              (P's origin in the image: a scanner-like offset)
+# so patient.image_to_patient below is its inverse X_PI = (R_IP^T, -R_IP^T t_IP). Planning this
+# scene gives the plan of prostate_biopsy.yaml (tests/scene/test_clinical.cpp checks it).
+# Everything else (robot, probe, grid, waypoints) is in SI units and the patient frame P, as there.
+format: 1
+time_step: 0.01                 # h [s]
+gravity: [0, 0, -9.81]          # [m/s^2] in W; acts on arm, cylinder and probe, not on the tissue
+
+robot:
+  urdf: ../robots/arm5.urdf     # 5 revolute joints: base yaw, shoulder, elbow, wrist pitch, wrist yaw
+  base_link: base_link
+  tip_link: tool0
+  base_pose: {position: [-0.9492, 0, -0.514159], rpy: [0, 0, 0]}
+  initial_joints: [0, 0, 0, 0, 0]   # [rad]; the "L" pose, well away from the wrist singularity
+  max_joint_step: 0.01          # [rad/frame]
+  cylinder_pose: {position: [0, 0, 0], rpy: [0, 0, 0]}   # cylinder in tool0: axis = tool0 z
+
+soft_part:
+  cylinder: {radius: 0.03, length: 0.06, layers: 11, nodes_per_layer: 16}   # 176 nodes
+  material: {young_modulus: 0.8e6, poisson_ratio: 0.45, density: 1100}    # paper: 18, 0.8, 0.08 MPa
+  damping: {mass: 0.1, stiffness: 0.01}
+  rotation: polar
+
+probe:                          # probe frame M: centre of the cylinder's last layer, z along the probe
+  mass: 0.15
+  length: 0.2
+  radius: 0.01
+  tip: [0, 0, 0.2]
+  needle_origin: [0, 0, 0.2]    # the needle leaves the tip along the probe axis (DESIGN.md §2c)
+  # End-fire probe with a needle guide tilted 15 deg toward the anterior side (probe frame -x is
+  # world +z at the insertion pose): with the needle exactly on the probe axis the anterior targets
+  # need tilts whose wall forces exceed the 5 N cap (DESIGN.md 2c allows a tilted guide).
+  needle_direction: [-0.25881904510252074, 0, 0.9659258262890683]
+  needle_max_depth: 0.08
+  collision_samples: 21
+
+patient:
+  image_units: mm               # organ meshes in millimetres
+  image_coordinates: LPS        # ... in the image's LPS axes (markups say their own LPS/RAS)
+  image_to_patient:             # X_PI: the image frame in P; position in metres
+    position: [0.118, 0.0025, 0.041]
+    rotation: [[0, 0, 1], [-1, 0, 0], [0, -1, 0]]
+  grid_min: [-0.08, -0.08, -0.06]
+  grid_max: [0.12, 0.08, 0.12]
+  grid_nodes: [7, 7, 4]         # 196 nodes
+  tissue: {young_modulus: 5e3, poisson_ratio: 0.0, density: 1000}   # paper §III: 5 kPa, nu 0
+  damping: {mass: 0.1, stiffness: 0.01}
+  fixed_sides: [y_min, y_max, z_min, z_max]   # "four of its sides"; entry and cranial faces free
+  spring_stiffness: 1e5         # [N/m] per held node
+  bed_height: 0.0
+  bed_height_min: -0.05
+  bed_height_max: 0.05
+  prostate_voxel_size: 0.004
+  organs:
+    - {name: rectum, role: rectum, mesh: ../clinical/phantom_mm_lps/rectum_wall.stl}   # contact surface: the lumen wall, normals into the lumen
+    - {name: prostate, role: prostate, mesh: ../clinical/phantom_mm_lps/prostate.stl,
+       material: {young_modulus: 1e3, poisson_ratio: 0.3, density: 1000}}
+    - {name: bladder, role: bladder, mesh: ../clinical/phantom_mm_lps/bladder.stl}
+    - {name: pubic_bone, role: bone, mesh: ../clinical/phantom_mm_lps/pubic_bone.stl,
+       material: {young_modulus: 1e9, poisson_ratio: 0.3, density: 1900}}
+
+targets_markups: ../clinical/phantom_mm_lps/lesions.mrk.json   # T1-T4, Slicer point list (LPS, mm)
+targets_radius: 0.005           # [m], every lesion
+
+planning:
+  insertion_waypoints:          # probe tip poses in P; axis = direction of the probe z axis
+    - {position: [-0.10, 0, 0], axis: [1, 0, 0]}   # approach, outside the body
+    - {position: [-0.06, 0, 0], axis: [1, 0, 0]}   # at the entry
+    - {position: [0.0, 0, 0], axis: [1, 0, 0]}     # inside, under the prostate
+  waypoint_step: 0.002          # [m/frame]
+  waypoint_step_angle: 0.017453292519943295   # 1 deg [rad/frame]
+  insertion_tolerance: 0.001
+  insertion_tolerance_angle: 0.017453292519943295
+  alignment_tolerance: 1e-4
+  insertion_frame_cap: 400
+  alignment_frame_cap: 400
+  epsilon: 1e-5                 # energy weight; 1e-3 (DESIGN default) leaves a 0.1-0.2 mm bias at the force cap
+  w_rot: 0.05                   # [m/rad]
+  force_max: 5.0                # [N], cap on the sum of contact forces, every frame
+  bed_search: true
+  bed_search_evaluations: 12
+  rest_velocity_tol: 1e-3       # [rad/s]

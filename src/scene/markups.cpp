@@ -282,6 +282,7 @@ MarkupPointList read_markups(const fs::path& path) {
 }
 
 void write_markups_json(const fs::path& path, const MarkupPointList& list) {
+  using json = nlohmann::ordered_json;  // Slicer's key order, for people reading the file
   json cps = json::array();
   for (std::size_t i = 0; i < list.points.size(); ++i) {
     const MarkupPoint& p = list.points[i];

@@ -18,12 +18,13 @@ HexMesh voxelize_closed_surface(const TriangleMesh& surface, double voxel_size,
   const Vec3 hi = surface.V.colwise().maxCoeff().transpose();
   const Vec3 extent = hi - lo;
 
-  // grid: n cells per axis, centred on the bbox; the relative slack keeps an exact multiple of
-  // voxel_size from gaining a cell to round-off
+  // grid: n cells per axis, centred on the bbox; the slack of 1e-5 cell keeps a multiple of
+  // voxel_size from gaining a cell to round-off — also to the float32 rounding of mesh files, so
+  // the same organ stored in mm or m, LPS or P, voxelizes the same (docs/clinical-inputs.md)
   Eigen::Vector3i n;
   double cells = 1.0;
   for (int d = 0; d < 3; ++d) {
-    n(d) = std::max(1, static_cast<int>(std::ceil(extent(d) / voxel_size * (1.0 - 1e-12))));
+    n(d) = std::max(1, static_cast<int>(std::ceil(extent(d) / voxel_size - 1e-5)));
     cells *= n(d);
   }
   HYPLAN_THROW_UNLESS(cells <= 2e7, what << ": voxel size " << voxel_size << " m gives "

@@ -67,7 +67,9 @@ std::string error_of(const std::function<void()>& f) {
 MarkupPointList lesions_lps_mm(const SceneSpec& metre) {
   MarkupPointList l;
   l.coordinate_system = "LPS";
-  for (const TargetSpec& t : metre.targets) l.points.push_back({t.name, to_lps_mm(t.center_P)});
+  // to 1e-9 mm, as a person would write them (1e-12 m: far below the 1e-9 m the tests ask)
+  for (const TargetSpec& t : metre.targets)
+    l.points.push_back({t.name, Vec3((to_lps_mm(t.center_P) * 1e9).array().round() / 1e9)});
   return l;
 }
 
@@ -361,7 +363,7 @@ TEST(ClinicalScene, ImageFrameFieldsAreCheckedAndRoundTrip) {
                 "planning: {insertion_waypoints: [{position: [-0.1, 0, 0]}]}\n",
                 s);
   });
-  EXPECT_NE(no_tf.find(":3: patient.image_to_patient: expected the pose of the image frame in P"),
+  EXPECT_NE(no_tf.find(":4: patient.image_to_patient: expected the pose of the image frame in P"),
             std::string::npos) << no_tf;
   const std::string ras_in_p =
       err({"patient.image_coordinates=P", "targets_markups=../clinical/phantom_mm_lps/lesions_ras.fcsv"});

@@ -179,6 +179,9 @@ fs::path make_default_layout(const std::string& name) {
   for (const char* f :
        {"rectum.stl", "prostate.stl", "bladder.stl", "pubic_bone.stl", "targets.json"})
     fs::copy_file(kScenes / "meshes" / f, root / "meshes" / f);
+  // the default scene's contact surface (the rectum's inner wall) has no fixture stand-in
+  fs::copy_file(fs::path(HYPLAN_SOURCE_DIR) / "data/meshes/rectum_wall.stl",
+                root / "meshes/rectum_wall.stl");
   return root;
 }
 

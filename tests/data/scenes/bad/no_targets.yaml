@@ -1,4 +1,4 @@
-# expect: targets: expected a list of targets or a targets_file, got nothing
+# expect: targets: expected a list of targets, a targets_file or a targets_markups, got nothing
 # neither targets nor targets_file
 format: 1
 time_step: 0.01

@@ -1,4 +1,4 @@
-# expect: targets_file: expected either targets or targets_file, got both
+# expect: targets_file: expected one of targets, targets_file or targets_markups, got both targets and targets_file
 # both target sources
 format: 1
 time_step: 0.01

@@ -155,31 +155,42 @@ TEST(ClinicalExample, MarkupsTargetsEqualTheMetreScenesTo1e9) {
   expect_same_targets(mm.targets, ras.targets, 1e-12);
 }
 
+// The same plan: insertion and per-target statuses. The figures after a capped alignment are not
+// compared: the planner's contact active sets make them sensitive to any perturbation (the metre
+// scene itself with the bed moved by 1e-9 m changes T4's alignment error from 0.24 m to 4e-4 m at
+// 60 frames), and the float32 STL vertices of the two scenes differ by ~4e-9 m. They are printed,
+// with that 1e-9 m baseline, for the record.
 TEST(ClinicalExample, PlansLikeTheMetreScene) {
   const PlanReport a = quick_plan(kMetreScene), b = quick_plan(kMmScene);
+  const PlanReport base = quick_plan(kMetreScene, {"patient.bed_height=1e-9"});
+  EXPECT_EQ(a.insertion.status, "converged");
   EXPECT_EQ(a.insertion.status, b.insertion.status);
   EXPECT_EQ(a.insertion.frames, b.insertion.frames);
+  EXPECT_NEAR(a.insertion.final_error, b.insertion.final_error, 1e-8);
+  std::printf("  insertion: metre %s, %d frames, tip error %.4e m | mm/LPS %s, %d frames, %.4e m\n",
+              a.insertion.status.c_str(), a.insertion.frames, a.insertion.final_error,
+              b.insertion.status.c_str(), b.insertion.frames, b.insertion.final_error);
   ASSERT_EQ(a.targets.size(), b.targets.size());
+  ASSERT_EQ(a.targets.size(), base.targets.size());
   for (std::size_t i = 0; i < a.targets.size(); ++i) {
-    const TargetReport &ta = a.targets[i], &tb = b.targets[i];
-    std::printf("  %s: metre %s (align %.3e m, miss %.3e m, %d frames) | mm/LPS %s (align %.3e m, "
-                "miss %.3e m, %d frames)\n",
+    const TargetReport &ta = a.targets[i], &tb = b.targets[i], &tc = base.targets[i];
+    std::printf("  %s: metre %s (align %.3e m, miss %.3e m) | mm/LPS %s (align %.3e m, miss %.3e m)"
+                " | metre, bed +1e-9 m: %s (align %.3e m, miss %.3e m)\n",
                 ta.name.c_str(), ta.status.c_str(), ta.alignment_error, ta.needle.miss_distance,
-                ta.alignment.frames, tb.status.c_str(), tb.alignment_error, tb.needle.miss_distance,
-                tb.alignment.frames);
+                tb.status.c_str(), tb.alignment_error, tb.needle.miss_distance, tc.status.c_str(),
+                tc.alignment_error, tc.needle.miss_distance);
     EXPECT_EQ(ta.name, tb.name);
     EXPECT_EQ(ta.status, tb.status) << ta.name;
     EXPECT_EQ(ta.needle.hit, tb.needle.hit) << ta.name;
-    EXPECT_EQ(ta.alignment.status, tb.alignment.status) << ta.name;
     EXPECT_LE((ta.center_P - tb.center_P).norm(), 1e-9);
-    EXPECT_NEAR(ta.alignment_error, tb.alignment_error, 1e-5) << ta.name;
-    EXPECT_NEAR(ta.needle.miss_distance, tb.needle.miss_distance, 1e-5) << ta.name;
+    EXPECT_EQ(ta.radius, tb.radius);
     // the report echoes each target in the image frame: the markups file's numbers
     EXPECT_EQ(tb.image_frame, "LPS mm");
     EXPECT_EQ(ta.image_frame, "P m");
     EXPECT_EQ(ta.center_image, ta.center_P);
     EXPECT_LE((tb.center_image - to_lps_mm(ta.center_P)).cwiseAbs().maxCoeff(), 1e-9);  // mm
   }
+  EXPECT_EQ(a.targets[0].status, "reached");
   const auto j = nlohmann::json::parse(report_to_json(b, "mm.yaml", false));
   EXPECT_EQ(j["targets"][0]["image_frame"], "LPS mm");
   EXPECT_EQ(j["targets"][0]["center_image"].size(), 3u);

@@ -1160,10 +1160,17 @@ std::string scene_summary(const SceneSpec& s) {
     << num(s.probe.mass) << " kg, needle depth " << num(s.probe.needle_max_depth) << " m\n";
   const auto& g = s.patient.grid_nodes;
   o << "  patient grid: " << g[0] << "x" << g[1] << "x" << g[2] << " = " << g[0] * g[1] * g[2]
-    << " nodes, " << list(s.patient.grid_min) << " .. " << list(s.patient.grid_max) << " m, E "
+    << " nodes, " << list(s.patient.grid_min) << " .. " << list(s.patient.grid_max) << " m"
+    << (s.patient.grid_margin ? " (organs' box + " + num(*s.patient.grid_margin) + " m)" : "")
+    << ", E "
     << num(s.patient.tissue.young_modulus) << " Pa; bed " << num(s.patient.bed_height) << " m in ["
     << num(s.patient.bed_height_min) << ", " << num(s.patient.bed_height_max) << "]\n";
-  o << "  organs (" << s.patient.organs.size() << "):";
+  o << "  organs (" << s.patient.organs.size() << ")";
+  if (s.patient.image.coordinates != "P" || s.patient.image.units != "m" ||
+      !s.patient.image.X_PI.matrix().isIdentity(0.0))
+    o << " in the image frame " << image_frame_label(s.patient.image) << " (image_to_patient "
+      << list(Vec3(s.patient.image.X_PI.translation())) << " m)";
+  o << ":";
   for (const OrganSpec& og : s.patient.organs) o << " " << og.name << " [" << og.role << "]";
   o << "\n  targets (" << s.targets.size() << "):";
   for (const TargetSpec& t : s.targets) o << " " << t.name;

@@ -25,7 +25,8 @@ Vec3 patient_to_image(const ImageFrameSpec& frame, const Vec3& p_P) {
 Vec3 markup_to_image(const ImageFrameSpec& frame, const MarkupPointList& list, const Vec3& p,
                      const std::string& what) {
   // units: only the ratio matters, and mm → mm must stay exact (factor 1)
-  const double s = list.units == frame.units ? 1.0 : unit_scale(list.units) / unit_scale(frame.units);
+  const double s =
+      list.units == frame.units ? 1.0 : unit_scale(list.units) / unit_scale(frame.units);
   Vec3 q = s * p;
   if (frame.coordinates == "P") {
     HYPLAN_THROW_UNLESS(list.coordinate_system == "LPS",
@@ -48,7 +49,8 @@ TriangleMesh read_mesh_in_patient_frame(const std::string& path, const ImageFram
   TriangleMesh m = read_triangle_mesh(path, opts);
   const Mat3 R = frame.X_PI.linear();
   const Vec3 t = frame.X_PI.translation();
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) m.V.row(i) = (R * m.V.row(i).transpose() + t).transpose();
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    m.V.row(i) = (R * m.V.row(i).transpose() + t).transpose();
   return m;
 }
 

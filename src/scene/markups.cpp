@@ -26,7 +26,8 @@ using json = nlohmann::json;
 std::string read_text(const fs::path& path) {
   std::error_code ec;
   HYPLAN_THROW_UNLESS(fs::is_regular_file(path, ec),
-                      path.string() << ": expected a markups file, got a path that does not name a file");
+                      path.string()
+                          << ": expected a markups file, got a path that does not name a file");
   std::ifstream in(path, std::ios::binary);
   HYPLAN_THROW_UNLESS(in.good(), path.string() << ": expected a readable markups file, got a file "
                                                   "that cannot be opened");
@@ -36,7 +37,8 @@ std::string read_text(const fs::path& path) {
 }
 
 bool ends_with(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 std::string lower(std::string s) {
@@ -73,11 +75,13 @@ MarkupPointList read_json(const fs::path& file, const std::string& text) {
   } catch (const json::parse_error& e) {
     const std::size_t at = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
     const long line = 1 + std::count(text.begin(), text.begin() + static_cast<long>(at), '\n');
-    fail(file, std::to_string(line), std::string("expected markups JSON, got a syntax error: ") + e.what());
+    fail(file, std::to_string(line),
+         std::string("expected markups JSON, got a syntax error: ") + e.what());
   }
   if (!root.is_object() || !root.contains("markups") || !root["markups"].is_array())
-    fail(file, " markups", "expected an object with a 'markups' list (Slicer .mrk.json), got " +
-                               (root.is_object() ? std::string("no 'markups' list") : got(root)));
+    fail(file, " markups",
+         "expected an object with a 'markups' list (Slicer .mrk.json), got " +
+             (root.is_object() ? std::string("no 'markups' list") : got(root)));
   MarkupPointList out;
   std::vector<std::string> where;
   bool have_list = false;
@@ -87,8 +91,9 @@ MarkupPointList read_json(const fs::path& file, const std::string& text) {
     const json& mk = markups[m];
     if (!mk.is_object()) fail(file, mp, "expected a markup object, got " + got(mk));
     if (!mk.contains("type") || !mk["type"].is_string())
-      fail(file, mp + ".type", "expected a string (Fiducial for a point list), got " +
-                                   (mk.contains("type") ? got(mk["type"]) : "nothing"));
+      fail(file, mp + ".type",
+           "expected a string (Fiducial for a point list), got " +
+               (mk.contains("type") ? got(mk["type"]) : "nothing"));
     if (mk["type"] != "Fiducial") continue;  // lines, curves, planes: not targets
     std::string cs = "LPS", units = "mm";
     if (mk.contains("coordinateSystem")) {
@@ -128,11 +133,13 @@ MarkupPointList read_json(const fs::path& file, const std::string& text) {
       p.label = cp.value("label", "");
       if (!cp.contains("position") || !cp["position"].is_array() || cp["position"].size() != 3)
         fail(file, pp + ".position",
-             "expected 3 numbers [mm], got " + (cp.contains("position") ? got(cp["position"]) : "nothing"));
+             "expected 3 numbers [mm], got " +
+                 (cp.contains("position") ? got(cp["position"]) : "nothing"));
       for (int k = 0; k < 3; ++k) {
         const json& v = cp["position"][static_cast<std::size_t>(k)];
         if (!v.is_number() || !std::isfinite(v.get<double>()))
-          fail(file, pp + ".position[" + std::to_string(k) + "]", "expected a finite number, got " + got(v));
+          fail(file, pp + ".position[" + std::to_string(k) + "]",
+               "expected a finite number, got " + got(v));
         p.position(k) = v.get<double>();
       }
       out.points.push_back(std::move(p));
@@ -192,7 +199,7 @@ bool parse_number(const std::string& text, double& v) {
 MarkupPointList read_fcsv(const fs::path& file, const std::string& text) {
   MarkupPointList out;
   out.coordinate_system = "RAS";  // files without the line predate LPS support (Slicer < 4.11)
-  std::vector<std::string> columns{"id", "x",   "y",    "z",     "ow",   "ox",   "oy",
+  std::vector<std::string> columns{"id", "x",   "y",   "z",    "ow",    "ox",   "oy",
                                    "oz", "vis", "sel", "lock", "label", "desc", "associatedNodeID"};
   std::vector<std::string> where;
   std::istringstream in(text);
@@ -277,8 +284,8 @@ MarkupPointList read_markups(const fs::path& path) {
   const std::string text = read_text(path);
   if (ends_with(name, ".fcsv")) return read_fcsv(path, text);
   if (ends_with(name, ".json")) return read_json(path, text);
-  fail(path, " extension", "expected a .mrk.json or .fcsv markups file, got '" +
-                               path.filename().string() + "'");
+  fail(path, " extension",
+       "expected a .mrk.json or .fcsv markups file, got '" + path.filename().string() + "'");
 }
 
 void write_markups_json(const fs::path& path, const MarkupPointList& list) {

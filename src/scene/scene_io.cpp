@@ -740,7 +740,8 @@ void read_markups_targets(const Ctx& c, const MapReader& m, const PatientSpec& p
     TargetSpec t;
     t.name = mp.label;
     try {
-      t.center_P = image_to_patient(patient.image, markup_to_image(patient.image, list, mp.position, what));
+      t.center_P =
+          image_to_patient(patient.image, markup_to_image(patient.image, list, mp.position, what));
     } catch (const InputError& e) {
       throw InputError(e.what() + named_at);
     }
@@ -1089,17 +1090,16 @@ std::string scene_to_yaml(const SceneSpec& s) {
   o << "patient:\n"
     << "  image_units: " << pa.image.units << "\n"
     << "  image_coordinates: " << pa.image.coordinates << "\n"
-    << "  image_to_patient: " << pose(pa.image.X_PI) << "\n"
-    ;
+    << "  image_to_patient: " << pose(pa.image.X_PI) << "\n";
   // a derived grid box is derived again on reading (same meshes, same box, bit for bit)
   if (pa.grid_margin)
-    o << "  grid_margin: " << num(*pa.grid_margin) << "   # grid box derived from the organs: "
-      << list(pa.grid_min) << " .. " << list(pa.grid_max) << "\n";
+    o << "  grid_margin: " << num(*pa.grid_margin)
+      << "   # grid box derived from the organs: " << list(pa.grid_min) << " .. "
+      << list(pa.grid_max) << "\n";
   else
     o << "  grid_min: " << list(pa.grid_min) << "\n"
       << "  grid_max: " << list(pa.grid_max) << "\n";
-  o
-    << "  grid_nodes: [" << pa.grid_nodes[0] << ", " << pa.grid_nodes[1] << ", " << pa.grid_nodes[2]
+  o << "  grid_nodes: [" << pa.grid_nodes[0] << ", " << pa.grid_nodes[1] << ", " << pa.grid_nodes[2]
     << "]\n"
     << "  tissue: " << material(pa.tissue) << "\n"
     << "  damping: " << damping(pa.damping) << "\n"
@@ -1162,9 +1162,8 @@ std::string scene_summary(const SceneSpec& s) {
   o << "  patient grid: " << g[0] << "x" << g[1] << "x" << g[2] << " = " << g[0] * g[1] * g[2]
     << " nodes, " << list(s.patient.grid_min) << " .. " << list(s.patient.grid_max) << " m"
     << (s.patient.grid_margin ? " (organs' box + " + num(*s.patient.grid_margin) + " m)" : "")
-    << ", E "
-    << num(s.patient.tissue.young_modulus) << " Pa; bed " << num(s.patient.bed_height) << " m in ["
-    << num(s.patient.bed_height_min) << ", " << num(s.patient.bed_height_max) << "]\n";
+    << ", E " << num(s.patient.tissue.young_modulus) << " Pa; bed " << num(s.patient.bed_height)
+    << " m in [" << num(s.patient.bed_height_min) << ", " << num(s.patient.bed_height_max) << "]\n";
   o << "  organs (" << s.patient.organs.size() << ")";
   if (s.patient.image.coordinates != "P" || s.patient.image.units != "m" ||
       !s.patient.image.X_PI.matrix().isIdentity(0.0))

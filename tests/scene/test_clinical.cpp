@@ -1,16 +1,16 @@
-// Clinical inputs (issue 10): the phantom exported the way a 3D Slicer segmentation comes (meshes in
-// mm and LPS, lesions as a markups point list) plans like the metre scene; markups in RAS and LPS,
-// .fcsv and .mrk.json agree; bad markups files and image-frame fields give clear errors; a grid
-// derived from the organs.
+// Clinical inputs (issue 10): the phantom exported the way a 3D Slicer segmentation comes (meshes
+// in mm and LPS, lesions as a markups point list) plans like the metre scene; markups in RAS and
+// LPS, .fcsv and .mrk.json agree; bad markups files and image-frame fields give clear errors; a
+// grid derived from the organs.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
-#include <functional>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -136,8 +136,10 @@ TEST(ClinicalExample, ShippedMeshesAreThePhantomInMillimetresLps) {
     worst = std::max(worst, (a.organ_meshes[i].V - b.organ_meshes[i].V).cwiseAbs().maxCoeff());
     EXPECT_EQ(a.organ_volumes[i].num_hexes(), b.organ_volumes[i].num_hexes());
   }
-  std::printf("  organ vertices, mm/LPS scene vs metre scene: max |difference| %.2e m "
-              "(float32 STL)\n", worst);
+  std::printf(
+      "  organ vertices, mm/LPS scene vs metre scene: max |difference| %.2e m "
+      "(float32 STL)\n",
+      worst);
   EXPECT_LE(worst, 2e-8);  // float32 of ~120 mm, then of ~0.1 m
 }
 
@@ -150,8 +152,8 @@ TEST(ClinicalExample, MarkupsTargetsEqualTheMetreScenesTo1e9) {
     worst = std::max(worst, (metre.targets[i].center_P - mm.targets[i].center_P).norm());
   std::printf("  targets, mm/LPS markups vs metre scene: max |difference| %.2e m\n", worst);
   // the legacy RAS .fcsv shipped beside it gives the same targets
-  const SceneSpec ras = load_scene(kMmScene.string(),
-                                   {"targets_markups=" + (kClinical / "lesions_ras.fcsv").string()});
+  const SceneSpec ras = load_scene(
+      kMmScene.string(), {"targets_markups=" + (kClinical / "lesions_ras.fcsv").string()});
   expect_same_targets(mm.targets, ras.targets, 1e-12);
 }
 
@@ -174,11 +176,12 @@ TEST(ClinicalExample, PlansLikeTheMetreScene) {
   ASSERT_EQ(a.targets.size(), base.targets.size());
   for (std::size_t i = 0; i < a.targets.size(); ++i) {
     const TargetReport &ta = a.targets[i], &tb = b.targets[i], &tc = base.targets[i];
-    std::printf("  %s: metre %s (align %.3e m, miss %.3e m) | mm/LPS %s (align %.3e m, miss %.3e m)"
-                " | metre, bed +1e-9 m: %s (align %.3e m, miss %.3e m)\n",
-                ta.name.c_str(), ta.status.c_str(), ta.alignment_error, ta.needle.miss_distance,
-                tb.status.c_str(), tb.alignment_error, tb.needle.miss_distance, tc.status.c_str(),
-                tc.alignment_error, tc.needle.miss_distance);
+    std::printf(
+        "  %s: metre %s (align %.3e m, miss %.3e m) | mm/LPS %s (align %.3e m, miss %.3e m)"
+        " | metre, bed +1e-9 m: %s (align %.3e m, miss %.3e m)\n",
+        ta.name.c_str(), ta.status.c_str(), ta.alignment_error, ta.needle.miss_distance,
+        tb.status.c_str(), tb.alignment_error, tb.needle.miss_distance, tc.status.c_str(),
+        tc.alignment_error, tc.needle.miss_distance);
     EXPECT_EQ(ta.name, tb.name);
     EXPECT_EQ(ta.status, tb.status) << ta.name;
     EXPECT_EQ(ta.needle.hit, tb.needle.hit) << ta.name;
@@ -217,8 +220,10 @@ TEST(Markups, JsonAndFcsvOfTheSamePointsAgree) {
   EXPECT_EQ(j.coordinate_system, "LPS");
   EXPECT_EQ(f.coordinate_system, "LPS");
   // a scene reading either gives the same targets
-  const SceneSpec sj = load_scene(kMmScene.string(), {"targets_markups=" + (d / "a.mrk.json").string()});
-  const SceneSpec sf = load_scene(kMmScene.string(), {"targets_markups=" + (d / "a.fcsv").string()});
+  const SceneSpec sj =
+      load_scene(kMmScene.string(), {"targets_markups=" + (d / "a.mrk.json").string()});
+  const SceneSpec sf =
+      load_scene(kMmScene.string(), {"targets_markups=" + (d / "a.fcsv").string()});
   expect_same_targets(sj.targets, sf.targets, 0.0);
 }
 
@@ -243,11 +248,12 @@ TEST(Markups, ReadsFilesAsSlicerWritesThem) {
   EXPECT_EQ(j.points[0].label, "F-1");
   EXPECT_EQ(j.points[0].position, Vec3(-12.5, 30.25, -118.0));
   // legacy .fcsv: numeric coordinate system (0 = RAS), a quoted label with a comma
-  write_text(d / "F.fcsv",
-             "# Markups fiducial file version = 4.10\n# CoordinateSystem = 0\n"
-             "# columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID\n"
-             "vtkMRMLMarkupsFiducialNode_0,-12.5,30.25,-118,0,0,0,1,1,1,0,F-1,,vtkMRMLScalarVolumeNode1\n"
-             "vtkMRMLMarkupsFiducialNode_1,1,2,3,0,0,0,1,1,1,0,\"lesion, apex\",,\n");
+  write_text(
+      d / "F.fcsv",
+      "# Markups fiducial file version = 4.10\n# CoordinateSystem = 0\n"
+      "# columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID\n"
+      "vtkMRMLMarkupsFiducialNode_0,-12.5,30.25,-118,0,0,0,1,1,1,0,F-1,,vtkMRMLScalarVolumeNode1\n"
+      "vtkMRMLMarkupsFiducialNode_1,1,2,3,0,0,0,1,1,1,0,\"lesion, apex\",,\n");
   const MarkupPointList f = read_markups(d / "F.fcsv");
   EXPECT_EQ(f.coordinate_system, "RAS");
   ASSERT_EQ(f.points.size(), 2u);
@@ -293,20 +299,32 @@ TEST(Markups, BadFilesNameTheFileAndTheLineOrField) {
   const std::vector<Case> cases{
       {"syntax.mrk.json", "{\"markups\": [\n{\"type\": \"Fiducial\",\n \"controlPoints\": [}]}",
        "syntax.mrk.json:3: expected markups JSON, got a syntax error"},
-      {"nolist.mrk.json", "{\"points\": []}", "nolist.mrk.json: markups: expected an object with a 'markups' list"},
-      {"cs.mrk.json", R"({"markups": [{"type": "Fiducial", "coordinateSystem": "XYZ", "controlPoints": []}]})",
+      {"nolist.mrk.json", "{\"points\": []}",
+       "nolist.mrk.json: markups: expected an object with a 'markups' list"},
+      {"cs.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "coordinateSystem": "XYZ", "controlPoints": []}]})",
        "cs.mrk.json: markups[0].coordinateSystem: expected \"LPS\" or \"RAS\", got string \"XYZ\""},
-      {"units.mrk.json", R"({"markups": [{"type": "Fiducial", "coordinateUnits": "um", "controlPoints": []}]})",
+      {"units.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "coordinateUnits": "um", "controlPoints": []}]})",
        "units.mrk.json: markups[0].coordinateUnits: expected \"mm\""},
-      {"pos.mrk.json", R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, 2]}]}]})",
-       "pos.mrk.json: markups[0].controlPoints[0].position: expected 3 numbers [mm], got array [1,2]"},
-      {"posnum.mrk.json", R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, "x", 3]}]}]})",
-       "posnum.mrk.json: markups[0].controlPoints[0].position[1]: expected a finite number, got string \"x\""},
-      {"undef.mrk.json", R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "positionStatus": "undefined"}]}]})",
-       "undef.mrk.json: markups[0].controlPoints[0].positionStatus: expected \"defined\" (a placed point)"},
-      {"dup.mrk.json", R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, 2, 3]}, {"label": "a", "position": [1, 2, 3]}]}]})",
-       "dup.mrk.json: markups[0].controlPoints[1].label: expected unique labels (they name the targets), got 'a' twice"},
-      {"nolabel.mrk.json", R"({"markups": [{"type": "Fiducial", "controlPoints": [{"position": [1, 2, 3]}]}]})",
+      {"pos.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, 2]}]}]})",
+       "pos.mrk.json: markups[0].controlPoints[0].position: expected 3 numbers [mm], got array "
+       "[1,2]"},
+      {"posnum.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, "x", 3]}]}]})",
+       "posnum.mrk.json: markups[0].controlPoints[0].position[1]: expected a finite number, got "
+       "string \"x\""},
+      {"undef.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "positionStatus": "undefined"}]}]})",
+       "undef.mrk.json: markups[0].controlPoints[0].positionStatus: expected \"defined\" (a placed "
+       "point)"},
+      {"dup.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "controlPoints": [{"label": "a", "position": [1, 2, 3]}, {"label": "a", "position": [1, 2, 3]}]}]})",
+       "dup.mrk.json: markups[0].controlPoints[1].label: expected unique labels (they name the "
+       "targets), got 'a' twice"},
+      {"nolabel.mrk.json",
+       R"({"markups": [{"type": "Fiducial", "controlPoints": [{"position": [1, 2, 3]}]}]})",
        "nolabel.mrk.json: markups[0].controlPoints[0].label: expected a non-empty label"},
       {"lines.mrk.json", R"({"markups": [{"type": "Line", "controlPoints": []}]})",
        "lines.mrk.json: markups: expected a markup of type Fiducial (a point list), got none"},
@@ -314,17 +332,20 @@ TEST(Markups, BadFilesNameTheFileAndTheLineOrField) {
        "empty.mrk.json: markups: expected at least one control point"},
       {"cs.fcsv", "# CoordinateSystem = 2\n1,1,2,3,0,0,0,1,1,1,0,a,,\n",
        "cs.fcsv:1: CoordinateSystem: expected LPS, RAS, 0 (RAS) or 1 (LPS), got '2'"},
-      {"num.fcsv", "# CoordinateSystem = LPS\n1,1,2,3,0,0,0,1,1,1,0,a,,\n2,1,abc,3,0,0,0,1,1,1,0,b,,\n",
+      {"num.fcsv",
+       "# CoordinateSystem = LPS\n1,1,2,3,0,0,0,1,1,1,0,a,,\n2,1,abc,3,0,0,0,1,1,1,0,b,,\n",
        "num.fcsv:3: y: expected a finite number [mm], got 'abc'"},
       {"short.fcsv", "# CoordinateSystem = LPS\n1,1,2,3\n",
        "short.fcsv:2: expected at least 12 comma-separated fields (14 columns), got 4"},
       {"cols.fcsv", "# columns = id,x,y,label\n1,1,2,a\n",
        "cols.fcsv:1: expected a 'z' column in '# columns =', got none"},
-      {"quote.fcsv", "1,1,2,3,0,0,0,1,1,1,0,\"a,,\n", "quote.fcsv:1: expected CSV fields, got an unterminated \" quote"},
+      {"quote.fcsv", "1,1,2,3,0,0,0,1,1,1,0,\"a,,\n",
+       "quote.fcsv:1: expected CSV fields, got an unterminated \" quote"},
       {"dup.fcsv", "1,1,2,3,0,0,0,1,1,1,0,a,,\n2,1,2,3,0,0,0,1,1,1,0,a,,\n",
        "dup.fcsv:2: label: expected unique labels"},
       {"none.fcsv", "# CoordinateSystem = LPS\n", "none.fcsv:1: expected at least one point line"},
-      {"points.txt", "1,2,3\n", "points.txt: extension: expected a .mrk.json or .fcsv markups file"},
+      {"points.txt", "1,2,3\n",
+       "points.txt: extension: expected a .mrk.json or .fcsv markups file"},
   };
   for (const Case& k : cases) {
     SCOPED_TRACE(k.name);
@@ -336,9 +357,8 @@ TEST(Markups, BadFilesNameTheFileAndTheLineOrField) {
   EXPECT_NE(error_of([&] { read_markups(d / "missing.mrk.json"); }).find("does not name a file"),
             std::string::npos);
   // in a scene: the markups error says which scene line named the file
-  const std::string e = error_of([&] {
-    load_scene(kMmScene.string(), {"targets_markups=" + (d / "dup.fcsv").string()});
-  });
+  const std::string e = error_of(
+      [&] { load_scene(kMmScene.string(), {"targets_markups=" + (d / "dup.fcsv").string()}); });
   EXPECT_NE(e.find("dup.fcsv:2: label: expected unique labels"), std::string::npos) << e;
   EXPECT_NE(e.find("(in the targets_markups named at "), std::string::npos) << e;
 }
@@ -352,33 +372,41 @@ TEST(ClinicalScene, ImageFrameFieldsAreCheckedAndRoundTrip) {
   EXPECT_NE(err({"patient.image_units=cm"}).find("patient.image_units: expected m or mm, got cm"),
             std::string::npos);
   EXPECT_NE(err({"patient.image_coordinates=RAI"})
-                .find("patient.image_coordinates: expected LPS, RAS or P (already the patient frame), got RAI"),
+                .find("patient.image_coordinates: expected LPS, RAS or P (already the patient "
+                      "frame), got RAI"),
             std::string::npos);
-  EXPECT_NE(err({"patient.image_to_patient.scale=2"}).find("unknown field 'scale'"), std::string::npos);
+  EXPECT_NE(err({"patient.image_to_patient.scale=2"}).find("unknown field 'scale'"),
+            std::string::npos);
   EXPECT_NE(err({"targets_radius=-1"}).find("targets_radius: expected a number > 0 m, got -1"),
             std::string::npos);
   EXPECT_NE(err({"targets_file=../meshes/targets.json"})
-                .find("expected one of targets, targets_file or targets_markups, got both targets_file and targets_markups"),
+                .find("expected one of targets, targets_file or targets_markups, got both "
+                      "targets_file and targets_markups"),
             std::string::npos);
   EXPECT_NE(err({"targets.0.radius=0.004"}).find("from targets_markups"), std::string::npos);
   // a wrong transform puts the lesions outside the grid: the message shows both frames
   const std::string far = err({"patient.image_to_patient.position=[0.5, 0, 0]"});
   EXPECT_NE(far.find("lesions.mrk.json: point 'T1': expected a point inside the patient grid"),
-            std::string::npos) << far;
-  EXPECT_NE(far.find("mm LPS in the file; check patient.image_to_patient"), std::string::npos) << far;
+            std::string::npos)
+      << far;
+  EXPECT_NE(far.find("mm LPS in the file; check patient.image_to_patient"), std::string::npos)
+      << far;
   // LPS/RAS without a transform; RAS markups in a P scene
   const std::string no_tf = error_of([&] {
-    parse_scene("format: 1\nrobot: {urdf: ../robots/arm5.urdf}\npatient:\n  image_coordinates: LPS\n"
-                "  organs: [{name: r, role: rectum, mesh: ../clinical/phantom_mm_lps/rectum_wall.stl}]\n"
-                "targets: [{name: a, center: [0, 0, 0]}]\n"
-                "planning: {insertion_waypoints: [{position: [-0.1, 0, 0]}]}\n",
-                s);
+    parse_scene(
+        "format: 1\nrobot: {urdf: ../robots/arm5.urdf}\npatient:\n  image_coordinates: LPS\n"
+        "  organs: [{name: r, role: rectum, mesh: ../clinical/phantom_mm_lps/rectum_wall.stl}]\n"
+        "targets: [{name: a, center: [0, 0, 0]}]\n"
+        "planning: {insertion_waypoints: [{position: [-0.1, 0, 0]}]}\n",
+        s);
   });
   EXPECT_NE(no_tf.find(":4: patient.image_to_patient: expected the pose of the image frame in P"),
-            std::string::npos) << no_tf;
-  const std::string ras_in_p =
-      err({"patient.image_coordinates=P", "targets_markups=../clinical/phantom_mm_lps/lesions_ras.fcsv"});
-  EXPECT_NE(ras_in_p.find("expected LPS coordinates (patient.image_coordinates is P"), std::string::npos)
+            std::string::npos)
+      << no_tf;
+  const std::string ras_in_p = err({"patient.image_coordinates=P",
+                                    "targets_markups=../clinical/phantom_mm_lps/lesions_ras.fcsv"});
+  EXPECT_NE(ras_in_p.find("expected LPS coordinates (patient.image_coordinates is P"),
+            std::string::npos)
       << ras_in_p;
   // the writer keeps the image frame; targets come back inline, in P, bit for bit
   const SceneSpec a = load_scene(s);
@@ -416,18 +444,21 @@ TEST(ClinicalScene, GridFromTheOrgansBoundingBoxPlusTheMargin) {
   }
   EXPECT_EQ(s.patient.grid_min, Vec3(lo - Vec3::Constant(0.02)));
   EXPECT_EQ(s.patient.grid_max, Vec3(hi + Vec3::Constant(0.02)));
-  std::printf("  derived grid: [%.4f, %.4f, %.4f] .. [%.4f, %.4f, %.4f] m\n", s.patient.grid_min.x(),
-              s.patient.grid_min.y(), s.patient.grid_min.z(), s.patient.grid_max.x(),
-              s.patient.grid_max.y(), s.patient.grid_max.z());
+  std::printf("  derived grid: [%.4f, %.4f, %.4f] .. [%.4f, %.4f, %.4f] m\n",
+              s.patient.grid_min.x(), s.patient.grid_min.y(), s.patient.grid_min.z(),
+              s.patient.grid_max.x(), s.patient.grid_max.y(), s.patient.grid_max.z());
   // another margin; only one corner given; a margin next to a given box
   const SceneSpec s5 = parse_scene(yaml, kMmScene.string(), {"patient.grid_margin=0.05"});
   EXPECT_EQ(s5.patient.grid_min, Vec3(lo - Vec3::Constant(0.05)));
-  EXPECT_NE(error_of([&] { parse_scene(yaml, kMmScene.string(), {"patient.grid_min=[-0.1, -0.1, -0.1]"}); })
-                .find("patient.grid_max: expected both grid_min and grid_max, or neither"),
+  EXPECT_NE(error_of([&] {
+              parse_scene(yaml, kMmScene.string(), {"patient.grid_min=[-0.1, -0.1, -0.1]"});
+            }).find("patient.grid_max: expected both grid_min and grid_max, or neither"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { load_scene(kMmScene.string(), {"patient.grid_margin=0.01"}); })
-                .find("patient.grid_margin: expected no grid_margin with an explicit grid_min/grid_max"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of([&] {
+        load_scene(kMmScene.string(), {"patient.grid_margin=0.01"});
+      }).find("patient.grid_margin: expected no grid_margin with an explicit grid_min/grid_max"),
+      std::string::npos);
   // the writer keeps the derivation (grid_margin, no box), so reading it again gives the same box
   const fs::path d = scratch("derived") / "effective.yaml";  // the writer's paths are absolute
   write_text(d, scene_to_yaml(s));

@@ -114,6 +114,10 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
   const PatientSpec &ta = a.patient, &tb = b.patient;
   EXPECT_EQ(ta.grid_min, tb.grid_min);
   EXPECT_EQ(ta.grid_max, tb.grid_max);
+  EXPECT_EQ(ta.grid_margin, tb.grid_margin);
+  EXPECT_EQ(ta.image.units, tb.image.units);
+  EXPECT_EQ(ta.image.coordinates, tb.image.coordinates);
+  expect_same_pose(ta.image.X_PI, tb.image.X_PI);
   EXPECT_EQ(ta.grid_nodes, tb.grid_nodes);
   EXPECT_EQ(ta.tissue.young_modulus, tb.tissue.young_modulus);
   EXPECT_EQ(ta.tissue.poisson_ratio, tb.tissue.poisson_ratio);
@@ -424,7 +428,9 @@ TEST(SceneOverrides, CliAppliesThemAndRejectsBadOnes) {
 // writer
 
 TEST(SceneWriter, RoundTripIsExact) {
-  for (const std::string& p : {full_path(), minimal_path()}) {
+  // the minimal scene derives its grid box; the mm/LPS one has an image frame and markups targets
+  const std::string mm = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy_mm_lps.yaml";
+  for (const std::string& p : {full_path(), minimal_path(), mm}) {
     SCOPED_TRACE(p);
     const SceneSpec s = load_scene(p);
     const std::string y = scene_to_yaml(s);

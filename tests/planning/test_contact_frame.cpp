@@ -104,23 +104,22 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
       const double lam = s.lambda_c(j);
       EXPECT_GE(lam, 0.0);
     }
-    if (r.num_contacts) EXPECT_GT(r.min_gap, -5e-4) << "frame " << frame;
+    if (r.num_contacts) {
+      EXPECT_GT(r.min_gap, -5e-4) << "frame " << frame;
+    }
   }
   ASSERT_GT(max_contacts, 0);
   // settled: gaps of the loaded contacts ~0, the others open
   double lam_sum = 0;
+  const int nl = r.num_actuators + r.num_contacts;
+  VecX lambda(nl);
+  lambda << s.lambda_a, s.lambda_c;
+  const VecX delta = ws.delta0.head(nl) + ws.W.topLeftCorner(nl, nl) * lambda;
   for (int j = 0; j < r.num_contacts; ++j) {
     const double lam = s.lambda_c(j);
     lam_sum += lam;
-    if (lam > 1e-6) {
-      EXPECT_LT(std::abs(ws.delta0(r.num_actuators + j) + (ws.W.row(r.num_actuators + j).head(r.num_actuators + r.num_contacts) *
-                                                        (VecX(r.num_actuators + r.num_contacts) << s.lambda_a, [&] {
-                                                          VecX l(r.num_contacts);
-                                                          for (int i = 0; i < r.num_contacts; ++i) l(i) = s.lambda_c(i);
-                                                          return l;
-                                                        }()).finished())(0)),
-                1e-8);
-    }
+    // complementarity of the last frame: a loaded contact closes its (predicted) gap
+    if (lam > 1e-6) EXPECT_LT(std::abs(delta(r.num_actuators + j)), 1e-8);
   }
   std::printf("  settled: %d contacts, total force %.4f N, min gap %.3e m\n", r.num_contacts, lam_sum,
               r.min_gap);

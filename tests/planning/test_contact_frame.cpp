@@ -119,7 +119,9 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
     const double lam = s.lambda_c(j);
     lam_sum += lam;
     // complementarity of the last frame: a loaded contact closes its (predicted) gap
-    if (lam > 1e-6) EXPECT_LT(std::abs(delta(r.num_actuators + j)), 1e-8);
+    if (lam > 1e-6) {
+      EXPECT_LT(std::abs(delta(r.num_actuators + j)), 1e-8);
+    }
   }
   std::printf("  settled: %d contacts, total force %.4f N, min gap %.3e m\n", r.num_contacts, lam_sum,
               r.min_gap);

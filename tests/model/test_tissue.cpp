@@ -105,7 +105,12 @@ TEST(Tissue, BedHeightShiftsEverything) {
   TissueParams p = params(1e3);
   p.bed_height = 0.03;
   const Tissue t(p), t0(params(1e3));
-  EXPECT_LT((t.rest_state().p - t0.rest_state().p).reshaped(3, t.num_nodes()).row(2).array().abs().maxCoeff() - 0.03, 1e-15);
+  const VecX d = t.rest_state().p - t0.rest_state().p;
+  for (int n = 0; n < t.num_nodes(); ++n) {
+    EXPECT_NEAR(d(3 * n), 0.0, 1e-15);
+    EXPECT_NEAR(d(3 * n + 1), 0.0, 1e-15);
+    EXPECT_NEAR(d(3 * n + 2), 0.03, 1e-15);
+  }
   MatX3 q(1, 3);
   q.row(0) = Vec3(0.03, 0, 0.03);
   EXPECT_NEAR(t.to_world(q)(0, 2), 0.06, 1e-15);

@@ -31,6 +31,8 @@ void add_check(CLI::App& app);
 /// `hyplan phantom --out DIR [--format stl|obj|ply]` (cmd_phantom.cpp)
 void add_phantom(CLI::App& app);
 void add_plan(CLI::App& app);
+/// `hyplan bench SCENE.yaml [--set path=value ...] [--frames N]` (cmd_bench.cpp)
+void add_bench(CLI::App& app);
 
 
 }  // namespace hyplan::cli

@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   add_check(app);
   add_phantom(app);
   add_plan(app);
+  add_bench(app);
 
   try {
     app.parse(argc, argv);

@@ -2,7 +2,9 @@
 
 #include <cholmod.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -27,7 +29,8 @@ struct CholmodSolver::Impl {
     common.error_handler = nullptr;
     // Simplicial LL^T: at hyplan's sizes (a few hundred to a few thousand dofs) it beats the
     // supernodal path, whose BLAS calls cost more than they save (measured on the 528-dof
-    // cylinder: 1.25 ms simplicial vs 1.95 ms supernodal with single-threaded OpenBLAS).
+    // cylinder: 1.25 ms simplicial vs 1.95 ms supernodal with single-threaded OpenBLAS; with the
+    // reference BLAS of this machine, default scene: arm 0.94 vs 1.05 ms, tissue 2.2 vs 4.3 ms).
     common.supernodal = CHOLMOD_SIMPLICIAL;
     common.final_ll = 1;  // keep LL^T
   }
@@ -42,22 +45,20 @@ struct CholmodSolver::Impl {
     if (E) cholmod_free_dense(&E, &common);
   }
 
-  // The lower triangle of A as a CHOLMOD view (no copy of values when A stores only its lower
-  // triangle; otherwise the lower triangle is extracted into `lower`).
-  SpMat lower;
-  cholmod_sparse view(const SpMat& A) {
-    lower = A.triangularView<Eigen::Lower>();
-    lower.makeCompressed();
+  // A as a CHOLMOD view without a copy: stype −1 makes CHOLMOD read the lower triangle only
+  // and ignore the stored upper one, so a fully stored symmetric A is passed as it is.
+  static cholmod_sparse view(const SpMat& A) {
+    HYPLAN_DEMAND(A.isCompressed());
     cholmod_sparse s{};
-    s.nrow = static_cast<size_t>(lower.rows());
-    s.ncol = static_cast<size_t>(lower.cols());
-    s.nzmax = static_cast<size_t>(lower.nonZeros());
-    s.p = lower.outerIndexPtr();
-    s.i = lower.innerIndexPtr();
+    s.nrow = static_cast<size_t>(A.rows());
+    s.ncol = static_cast<size_t>(A.cols());
+    s.nzmax = static_cast<size_t>(A.nonZeros());
+    s.p = const_cast<int*>(A.outerIndexPtr());
+    s.i = const_cast<int*>(A.innerIndexPtr());
     s.nz = nullptr;
-    s.x = lower.valuePtr();
+    s.x = const_cast<double*>(A.valuePtr());
     s.z = nullptr;
-    s.stype = -1;  // symmetric, lower triangle stored
+    s.stype = -1;  // symmetric, lower triangle used
     s.itype = CHOLMOD_INT;
     s.xtype = CHOLMOD_REAL;
     s.dtype = CHOLMOD_DOUBLE;
@@ -66,16 +67,19 @@ struct CholmodSolver::Impl {
     return s;
   }
 
-  bool same_pattern(const SpMat& lowerA) const {
-    if (lowerA.rows() != n) return false;
-    const int nnz = static_cast<int>(lowerA.nonZeros());
-    if (static_cast<int>(pattern_inner.size()) != nnz) return false;
-    for (int j = 0; j <= n; ++j)
-      if (lowerA.outerIndexPtr()[j] != pattern_outer[j]) return false;
-    for (int k = 0; k < nnz; ++k)
-      if (lowerA.innerIndexPtr()[k] != pattern_inner[k]) return false;
-    return true;
+  bool same_pattern(const SpMat& A) const {
+    if (A.rows() != n || !A.isCompressed()) return false;
+    const size_t nnz = static_cast<size_t>(A.nonZeros());
+    return pattern_inner.size() == nnz &&
+           std::memcmp(A.outerIndexPtr(), pattern_outer.data(), sizeof(int) * (n + 1)) == 0 &&
+           std::memcmp(A.innerIndexPtr(), pattern_inner.data(), sizeof(int) * nnz) == 0;
   }
+
+  // inverse_gram workspaces (grown, never shrunk)
+  std::vector<double> y;
+  std::vector<char> active;
+  std::vector<int> reached;
+  MatX C;
 };
 
 CholmodSolver::CholmodSolver() : impl_(std::make_unique<Impl>()) {}
@@ -90,12 +94,19 @@ void CholmodSolver::analyze(const SpMat& A) {
   if (m.L) cholmod_free_factor(&m.L, &m.common);
   m.free_workspaces();
   m.factorized = false;
-  cholmod_sparse s = m.view(A);
+  SpMat Ac;
+  const SpMat* Ap = &A;
+  if (!A.isCompressed()) {
+    Ac = A;
+    Ac.makeCompressed();
+    Ap = &Ac;
+  }
+  cholmod_sparse s = Impl::view(*Ap);
   m.L = cholmod_analyze(&s, &m.common);
   HYPLAN_DEMAND(m.L != nullptr);
   m.n = static_cast<int>(A.rows());
-  m.pattern_outer.assign(m.lower.outerIndexPtr(), m.lower.outerIndexPtr() + m.n + 1);
-  m.pattern_inner.assign(m.lower.innerIndexPtr(), m.lower.innerIndexPtr() + m.lower.nonZeros());
+  m.pattern_outer.assign(Ap->outerIndexPtr(), Ap->outerIndexPtr() + m.n + 1);
+  m.pattern_inner.assign(Ap->innerIndexPtr(), Ap->innerIndexPtr() + Ap->nonZeros());
 }
 
 StatusReport CholmodSolver::factorize(const SpMat& A) {
@@ -105,12 +116,12 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
                       "CholmodSolver::factorize: expected " << m.n << "x" << m.n << ", got "
                                                             << A.rows() << "x" << A.cols());
   m.factorized = false;
-  cholmod_sparse s = m.view(A);
-  if (!m.same_pattern(m.lower))
+  if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
-  for (int k = 0; k < m.lower.nonZeros(); ++k)
-    if (!std::isfinite(m.lower.valuePtr()[k]))
+  for (Eigen::Index k = 0; k < A.nonZeros(); ++k)
+    if (!std::isfinite(A.valuePtr()[k]))
       return {NumericStatus::not_finite, "matrix entry " + std::to_string(k) + " is not finite"};
+  cholmod_sparse s = Impl::view(A);
   m.common.status = CHOLMOD_OK;
   cholmod_factorize(&s, m.L, &m.common);
   if (m.common.status == CHOLMOD_NOT_POSDEF || m.L->minor < m.L->n) {
@@ -125,13 +136,12 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
 
 StatusReport CholmodSolver::compute(const SpMat& A) {
   Impl& m = *impl_;
-  bool need = m.L == nullptr || A.rows() != m.n;
-  if (!need) {
-    SpMat low = A.triangularView<Eigen::Lower>();
-    low.makeCompressed();
-    need = !m.same_pattern(low);
+  if (!A.isCompressed()) {
+    SpMat Ac = A;
+    Ac.makeCompressed();
+    return compute(Ac);
   }
-  if (need) analyze(A);
+  if (m.L == nullptr || !m.same_pattern(A)) analyze(A);
   return factorize(A);
 }
 
@@ -180,6 +190,52 @@ MatX CholmodSolver::solve_matrix(ConstRef<MatX> B) {
   MatX X(B.rows(), B.cols());
   solve_multi(B, X);
   return X;
+}
+
+void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
+  Impl& m = *impl_;
+  HYPLAN_DEMAND(m.factorized);
+  HYPLAN_DEMAND(B.rows() == m.n && G.rows() == B.cols() && G.cols() == B.cols());
+  const int n = m.n, nc = static_cast<int>(B.cols());
+  if (nc == 0) return;
+  if (m.L->is_super || !m.L->is_ll) {
+    m.C.resize(n, nc);
+    solve_multi(B, m.C);
+    G.noalias() = B.transpose() * m.C;
+    return;
+  }
+  const int* Lp = static_cast<const int*>(m.L->p);
+  const int* Li = static_cast<const int*>(m.L->i);
+  const int* Lnz = static_cast<const int*>(m.L->nz);
+  const double* Lx = static_cast<const double*>(m.L->x);
+  const int* perm = static_cast<const int*>(m.L->Perm);
+  // Y = P B, row-major so that one row of L's column update is a contiguous axpy
+  m.y.resize(static_cast<size_t>(n) * nc);
+  m.active.assign(n, 0);
+  m.reached.clear();
+  using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  Eigen::Map<RowMat> Y(m.y.data(), n, nc);
+  for (int k = 0; k < n; ++k) {
+    const int src = perm ? perm[k] : k;
+    Y.row(k) = B.row(src);
+    m.active[k] = Y.row(k).cwiseAbs().maxCoeff() > 0;
+  }
+  // forward substitution L Y = P B; rows the right-hand sides never reach stay zero and are skipped
+  for (int j = 0; j < n; ++j) {
+    if (!m.active[j]) continue;
+    m.reached.push_back(j);
+    const int p0 = Lp[j];
+    Y.row(j) /= Lx[p0];
+    for (int p = p0 + 1; p < p0 + Lnz[j]; ++p) {
+      const int i = Li[p];
+      Y.row(i) -= Lx[p] * Y.row(j);
+      m.active[i] = 1;
+    }
+  }
+  const int nr = static_cast<int>(m.reached.size());
+  m.C.resize(nr, nc);
+  for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
+  G.noalias() = m.C.transpose() * m.C;
 }
 
 int CholmodSolver::rows() const { return impl_->n; }

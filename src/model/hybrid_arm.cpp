@@ -1,5 +1,7 @@
 #include "hyplan/model/hybrid_arm.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "hyplan/core/check.hpp"
@@ -116,6 +118,125 @@ HybridArm::HybridArm(HybridArmParams params)
     const kinematics::LinkInertia in = params_.chain.body_inertia(j);
     if (in.mass > 0) link_masses_.push_back({j, in.mass, in.p_LCm, in.I_Cm_L});
   }
+  build_projection();
+}
+
+void HybridArm::build_projection() {
+  const int N = fem_.num_nodes(), nF = static_cast<int>(first_.size());
+  const int nb = 3 * (nF + static_cast<int>(last_.size())), r = k_ + 6, nd = num_dofs();
+  b_index_.assign(3 * N, -1);
+  dof_column_.assign(3 * N, 0);
+  for (int i = 0; i < nF; ++i)
+    for (int c = 0; c < 3; ++c) b_index_[3 * first_[i] + c] = 3 * i + c;
+  for (size_t i = 0; i < last_.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      b_index_[3 * last_[i] + c] = 3 * (nF + static_cast<int>(i)) + c;
+      dof_column_[3 * last_[i] + c] = k_;
+    }
+  for (int a = 0; a < num_free_nodes(); ++a)
+    for (int c = 0; c < 3; ++c) dof_column_[3 * free_nodes_[a] + c] = free_offset() + 3 * a + c;
+  auto width = [&](int b) { return b < 3 * nF ? k_ : 6; };
+  auto slot_in = [](const SpMat& S, int row, int col) {
+    const int* inner = S.innerIndexPtr();
+    const int* e = inner + S.outerIndexPtr()[col + 1];
+    const int* p = std::lower_bound(inner + S.outerIndexPtr()[col], e, row);
+    return p != e && *p == row ? static_cast<int>(p - inner) : -1;
+  };
+  // J: dense k (first layer) or 6 (last layer) columns per layer row, identity for free nodes
+  std::vector<Triplet> t;
+  for (int d = 0; d < 3 * N; ++d) {
+    const int b = b_index_[d];
+    if (b < 0) {
+      t.emplace_back(d, dof_column_[d], 1.0);
+    } else {
+      for (int c = 0; c < width(b); ++c) t.emplace_back(d, dof_column_[d] + c, 0.0);
+    }
+  }
+  j_pattern_.resize(3 * N, nd);
+  j_pattern_.setFromTriplets(t.begin(), t.end());
+  j_pattern_.makeCompressed();
+  std::vector<int> b_dof(nb);
+  for (int d = 0; d < 3 * N; ++d)
+    if (b_index_[d] >= 0) b_dof[b_index_[d]] = d;
+  j_slots_.assign(static_cast<size_t>(nb) * r, -1);
+  for (int b = 0; b < nb; ++b)
+    for (int c = 0; c < r; ++c) j_slots_[static_cast<size_t>(b) * r + c] = slot_in(j_pattern_, b_dof[b], c);
+  // A_q, K_q, M_q: the rigid block (r×r), the layer-to-free couplings, the free-free entries
+  const SpMat& P = assembler_.pattern();
+  t.clear();
+  for (int a = 0; a < r; ++a)
+    for (int b = 0; b < r; ++b) t.emplace_back(a, b, 0.0);
+  for (int j = 0; j < P.outerSize(); ++j)
+    for (SpMat::InnerIterator it(P, j); it; ++it) {
+      const int i = static_cast<int>(it.row()), bi = b_index_[i], bj = b_index_[j];
+      if (bi < 0 && bj < 0) {
+        t.emplace_back(dof_column_[i], dof_column_[j], 0.0);
+      } else if (bi >= 0 && bj < 0) {
+        for (int c = 0; c < width(bi); ++c) {
+          t.emplace_back(dof_column_[i] + c, dof_column_[j], 0.0);
+          t.emplace_back(dof_column_[j], dof_column_[i] + c, 0.0);
+        }
+      }
+    }
+  q_pattern_.resize(nd, nd);
+  q_pattern_.setFromTriplets(t.begin(), t.end());
+  q_pattern_.makeCompressed();
+  auto slot = [&](int row, int col) {
+    const int s = slot_in(q_pattern_, row, col);
+    HYPLAN_DEMAND(s >= 0);
+    return s;
+  };
+  for (int j = 0; j < P.outerSize(); ++j)
+    for (SpMat::InnerIterator it(P, j); it; ++it) {
+      const int v = static_cast<int>(&it.value() - P.valuePtr());
+      const int i = static_cast<int>(it.row()), bi = b_index_[i], bj = b_index_[j];
+      if (bi < 0 && bj < 0) {
+        nn_src_.push_back(v);
+        nn_dst_.push_back(slot(dof_column_[i], dof_column_[j]));
+      } else if (bi >= 0 && bj < 0) {
+        const int s0 = slot(dof_column_[i], dof_column_[j]);
+        // the rows of one block are contiguous in the free column (rows sorted, block complete)
+        for (int c = 1; c < width(bi); ++c) HYPLAN_DEMAND(slot(dof_column_[i] + c, dof_column_[j]) == s0 + c);
+        bn_src_.push_back(v);
+        bn_row_.push_back(bi);
+        bn_dst_.push_back(s0);
+      } else if (bi >= 0 && bj >= 0) {
+        bb_src_.push_back(v);
+        bb_i_.push_back(bi);
+        bb_j_.push_back(bj);
+      }
+    }
+  for (int j = r; j < nd; ++j)
+    for (SpMat::InnerIterator it(q_pattern_, j); it; ++it)
+      if (it.row() < r) {
+        mirror_src_.push_back(static_cast<int>(&it.value() - q_pattern_.valuePtr()));
+        mirror_dst_.push_back(slot(j, static_cast<int>(it.row())));
+      }
+  tl_slots_.resize(static_cast<size_t>(r) * r);
+  for (int b = 0; b < r; ++b)
+    for (int a = 0; a < r; ++a) tl_slots_[a + r * b] = slot(a, b);
+}
+
+void HybridArm::project(const SpMat& X, ArmWorkspace& ws, SpMat& Q) const {
+  const int r = k_ + 6, nF3 = 3 * static_cast<int>(first_.size());
+  const double* x = X.valuePtr();
+  double* q = Q.valuePtr();
+  std::fill(q, q + Q.nonZeros(), 0.0);
+  for (size_t e = 0; e < nn_src_.size(); ++e) q[nn_dst_[e]] += x[nn_src_[e]];
+  for (size_t e = 0; e < bn_src_.size(); ++e) {
+    const int b = bn_row_[e];
+    const int c0 = b < nF3 ? 0 : k_, w = b < nF3 ? k_ : 6;
+    const double v = x[bn_src_[e]];
+    double* qc = q + bn_dst_[e];
+    for (int c = 0; c < w; ++c) qc[c] += ws.J_B(b, c0 + c) * v;
+  }
+  for (size_t e = 0; e < mirror_src_.size(); ++e) q[mirror_dst_[e]] = q[mirror_src_[e]];
+  ws.X_BB.setZero();
+  for (size_t e = 0; e < bb_src_.size(); ++e) ws.X_BB(bb_i_[e], bb_j_[e]) += x[bb_src_[e]];
+  ws.T_B.noalias() = ws.X_BB * ws.J_B;
+  ws.Q_BB.noalias() = ws.J_B.transpose() * ws.T_B;
+  for (int b = 0; b < r; ++b)
+    for (int a = 0; a < r; ++a) q[tl_slots_[a + r * b]] += ws.Q_BB(a, b);
 }
 
 ArmState HybridArm::initial_state() const {
@@ -142,6 +263,15 @@ ArmWorkspace HybridArm::make_workspace() const {
   ws.x.resize(fem_.num_nodes(), 3);
   ws.K_x = assembler_.pattern();
   ws.M_x = M_x_;
+  ws.J = j_pattern_;
+  const int nb = 3 * static_cast<int>(first_.size() + last_.size()), r = k_ + 6;
+  ws.J_B = MatX::Zero(nb, r);
+  ws.X_BB = MatX::Zero(nb, nb);
+  ws.T_B = MatX::Zero(nb, r);
+  ws.Q_BB = MatX::Zero(r, r);
+  ws.A = q_pattern_;
+  ws.K_q = q_pattern_;
+  ws.M_q = q_pattern_;
   return ws;
 }
 
@@ -155,25 +285,31 @@ void HybridArm::update_kinematics(const ArmState& s, ArmWorkspace& ws) const {
   for (size_t i = 0; i < last_.size(); ++i) ws.x.row(last_[i]) = xl.segment<3>(3 * i).transpose();
   for (int a = 0; a < num_free_nodes(); ++a)
     ws.x.row(free_nodes_[a]) = s.x_n.segment<3>(3 * a).transpose();
-  // the mapping Jacobian J = ∂x/∂u (eq. 3): chain+rigid rows, rigid rows, identity rows
-  const SpMat Jf = first_map_.jacobian(ws.chain);
-  const SpMat Jl = last_map_.jacobian(s.q_WP);
-  std::vector<Triplet> t;
-  t.reserve(Jf.nonZeros() + Jl.nonZeros() + 3 * free_nodes_.size());
-  for (int c = 0; c < Jf.outerSize(); ++c)
-    for (SpMat::InnerIterator it(Jf, c); it; ++it) {
-      const int node = first_[it.row() / 3];
-      t.emplace_back(3 * node + it.row() % 3, c, it.value());
+  // the mapping Jacobian J = ∂x/∂u (eq. 3): dense layer rows J_B, identity rows (fixed pattern)
+  chain_map_.jacobian_dense(ws.chain, ws.J_chain);
+  const Mat3 R_WE = ws.X_WE.linear(), R_WP = s.q_WP.toRotationMatrix();
+  const MatX3& r_first = first_map_.rigid_mapping().offsets();
+  const MatX3& r_last = last_map_.offsets();
+  const int nF = static_cast<int>(first_.size());
+  for (int i = 0; i < nF; ++i) {
+    const Vec3 a = R_WE * r_first.row(i).transpose();
+    for (int j = 0; j < k_; ++j) {
+      const Vec3 v = ws.J_chain.block<3, 1>(0, j), w = ws.J_chain.block<3, 1>(3, j);
+      ws.J_B.block<3, 1>(3 * i, j) = v + w.cross(a);
     }
-  for (int c = 0; c < Jl.outerSize(); ++c)
-    for (SpMat::InnerIterator it(Jl, c); it; ++it) {
-      const int node = last_[it.row() / 3];
-      t.emplace_back(3 * node + it.row() % 3, k_ + c, it.value());
+  }
+  for (size_t i = 0; i < last_.size(); ++i) {
+    const int b = 3 * (nF + static_cast<int>(i));
+    ws.J_B.block<3, 3>(b, k_).setIdentity();
+    ws.J_B.block<3, 3>(b, k_ + 3) = -skew(R_WP * r_last.row(i).transpose());
+  }
+  const int r = k_ + 6;
+  double* jv = ws.J.valuePtr();
+  for (Eigen::Index b = 0; b < ws.J_B.rows(); ++b)
+    for (int c = 0; c < r; ++c) {
+      const int sl = j_slots_[static_cast<size_t>(b) * r + c];
+      if (sl >= 0) jv[sl] = ws.J_B(b, c);
     }
-  for (int a = 0; a < num_free_nodes(); ++a)
-    for (int c = 0; c < 3; ++c) t.emplace_back(3 * free_nodes_[a] + c, free_offset() + 3 * a + c, 1.0);
-  ws.J.resize(fem_.num_dofs(), num_dofs());
-  ws.J.setFromTriplets(t.begin(), t.end());
 }
 
 StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) const {
@@ -185,10 +321,9 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   compute_elastic_forces(fem_, ws.x, ws.forces);
   HexAssembler::set_zero(ws.K_x);
   assemble_stiffness_mass(fem_, ws.forces.R, assembler_, 1.0, 0.0, ws.K_x);
-  // projection (eq. 6)
-  const SpMat Jt = ws.J.transpose();
-  ws.K_q = Jt * ws.K_x * ws.J;
-  ws.M_q = Jt * ws.M_x * ws.J;
+  // projection (eq. 6) into the fixed pattern of A_q
+  project(ws.K_x, ws, ws.K_q);
+  project(ws.M_x, ws, ws.M_q);
   // robot links: joint-space mass and gravity torques
   const SE3& X_WB = params_.X_WB;
   const Mat3 R_WB = X_WB.linear();
@@ -220,20 +355,29 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
     ws.tau_probe.head<3>() = m * params_.gravity - m * wwc;
     ws.tau_probe.tail<3>() = c.cross(m * params_.gravity) - w.cross(I_c * w) - m * c.cross(wwc);
   }
-  for (int i = 0; i < k_; ++i)
-    for (int j = 0; j < k_; ++j) ws.M_q.coeffRef(i, j) += ws.M_robot(i, j);
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j < 6; ++j) ws.M_q.coeffRef(k_ + i, k_ + j) += ws.M_probe(i, j);
-  // eq. 7
+  const int r = k_ + 6;
+  double* mq = ws.M_q.valuePtr();
+  for (int j = 0; j < k_; ++j)
+    for (int i = 0; i < k_; ++i) mq[tl_slots_[i + r * j]] += ws.M_robot(i, j);
+  for (int j = 0; j < 6; ++j)
+    for (int i = 0; i < 6; ++i) mq[tl_slots_[k_ + i + r * (k_ + j)]] += ws.M_probe(i, j);
+  // eq. 7, entry by entry on the common pattern
   const double c1 = 1.0 + h * alpha, c2 = h * beta + h * h;
-  ws.A = c1 * ws.M_q + c2 * ws.K_q;
-  const VecX u = s.velocity();
-  VecX tau = Jt * (ws.forces.f + f_gravity_x_);
-  tau.head(k_) += ws.tau_robot_g;
-  tau.segment<6>(k_) += ws.tau_probe;
-  ws.b = h * tau - (h * alpha) * (ws.M_q * u) - c2 * (ws.K_q * u);
+  const double* kq = ws.K_q.valuePtr();
+  double* av = ws.A.valuePtr();
+  for (Eigen::Index e = 0; e < ws.A.nonZeros(); ++e) av[e] = c1 * mq[e] + c2 * kq[e];
+  ws.u = s.velocity();
+  ws.y_x = ws.forces.f + f_gravity_x_;
+  ws.tau.noalias() = ws.J.transpose() * ws.y_x;
+  ws.tau.head(k_) += ws.tau_robot_g;
+  ws.tau.segment<6>(k_) += ws.tau_probe;
+  ws.b = h * ws.tau;
+  ws.b.noalias() -= (h * alpha) * (ws.M_q * ws.u);
+  ws.b.noalias() -= c2 * (ws.K_q * ws.u);
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "arm right-hand side b_q is not finite"};
+  const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);
+  ws.t_factor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!st.ok()) st.cause = "arm system A_q: " + st.cause;
   return st;
 }

@@ -1,6 +1,7 @@
 #include "hyplan/model/tissue.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "hyplan/core/check.hpp"
@@ -206,7 +207,9 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
     ws.A.valuePtr()[k] = (1 + h * alpha) * M_p_.valuePtr()[k] + c2 * ws.K_p.valuePtr()[k];
   ws.b = h * ws.f - (h * alpha) * (M_p_ * s.v) - c2 * (ws.K_p * s.v);
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
+  const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);
+  ws.t_factor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!st.ok()) st.cause = "tissue system A_p: " + st.cause;
   return st;
 }

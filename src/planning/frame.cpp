@@ -99,6 +99,40 @@ McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constra
   out.ok = true;
   return out;
 }
+// W_side = H A⁻¹ Hᵀ for one side's rows H (m×n). Only the columns S that H touches and its
+// non-zero rows matter: with |S| ≤ rows (the arm side: actuator and probe-twist columns only)
+// W = H_S (A⁻¹)_SS H_Sᵀ from |S| unit right-hand sides; otherwise W = YᵀY, Y = L⁻¹ P Hᵀ over the
+// non-zero rows. Both use one triangular solve (CholmodSolver::inverse_gram).
+void side_compliance(CholmodSolver& chol, const MatX& H, FrameWorkspace::Compliance& cw) {
+  const int m = static_cast<int>(H.rows()), n = static_cast<int>(H.cols());
+  cw.cols.clear();
+  cw.rows.clear();
+  for (int j = 0; j < n; ++j)
+    if (H.col(j).cwiseAbs().maxCoeff() > 0) cw.cols.push_back(j);
+  for (int i = 0; i < m; ++i)
+    if (H.row(i).cwiseAbs().maxCoeff() > 0) cw.rows.push_back(i);
+  const int ns = static_cast<int>(cw.cols.size()), nr = static_cast<int>(cw.rows.size());
+  cw.Wside.setZero(m, m);
+  if (ns == 0 || nr == 0) return;
+  if (ns <= nr) {
+    cw.E.setZero(n, ns);
+    for (int a = 0; a < ns; ++a) cw.E(cw.cols[a], a) = 1.0;
+    cw.Z.resize(ns, ns);
+    chol.inverse_gram(cw.E, cw.Z);
+    cw.HS.resize(m, ns);
+    for (int a = 0; a < ns; ++a) cw.HS.col(a) = H.col(cw.cols[a]);
+    cw.E.resize(ns, m);  // reused: Z H_Sᵀ
+    cw.E.noalias() = cw.Z * cw.HS.transpose();
+    cw.Wside.noalias() = cw.HS * cw.E;
+  } else {
+    cw.Ht.resize(n, nr);
+    for (int a = 0; a < nr; ++a) cw.Ht.col(a) = H.row(cw.rows[a]).transpose();
+    cw.G.resize(nr, nr);
+    chol.inverse_gram(cw.Ht, cw.G);
+    for (int b = 0; b < nr; ++b)
+      for (int a = 0; a < nr; ++a) cw.Wside(cw.rows[a], cw.rows[b]) = cw.G(a, b);
+  }
+}
 }  // namespace
 
 CoupledState initial_coupled_state(const CoupledSystem& sys) {
@@ -194,6 +228,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   rep.status = arm.assemble(s.arm, h, ws.arm);
   if (rep.status.ok()) rep.status = tissue.assemble(s.tissue, h, ws.tissue);
   rep.t_assembly_ms = ms_since(t0);
+  rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
   if (!rep.status.ok()) return rep;
   t0 = Clock::now();
   ws.du_free = ws.arm.chol.solve(ws.arm.b);
@@ -259,13 +294,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   ws.delta_begin.tail(e) = de;
 
   // 5. compliance and free-motion violations (DESIGN.md §2b)
-  ws.Xq.resize(nq, m);
-  ws.Xp.resize(np, m);
-  ws.arm.chol.solve_multi(ws.Hq.transpose(), ws.Xq);
-  ws.tissue.chol.solve_multi(ws.Hp.transpose(), ws.Xp);
-  ws.W.noalias() = ws.Hq * ws.Xq;
-  ws.W.noalias() += ws.Hp * ws.Xp;
-  ws.W *= h * h;
+  side_compliance(ws.arm.chol, ws.Hq, ws.cq);
+  side_compliance(ws.tissue.chol, ws.Hp, ws.cp);
+  ws.W.noalias() = (h * h) * (ws.cq.Wside + ws.cp.Wside);
   ws.W = 0.5 * (ws.W + ws.W.transpose()).eval();
   const VecX u = s.arm.velocity();
   ws.delta0 = ws.delta_begin + h * (ws.Hq * (u + ws.du_free) + ws.Hp * (s.tissue.v + ws.dv_free));
@@ -366,8 +397,14 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
 
   // 7. corrective motion and integration (eq. 8-9)
   t0 = Clock::now();
-  const VecX du = ws.du_free + h * ws.Xq.leftCols(nl) * lambda;
-  const VecX dv = ws.dv_free + h * ws.Xp.leftCols(nl) * lambda;
+  ws.rhs_q.noalias() = ws.Hq.topRows(nl).transpose() * lambda;
+  ws.rhs_p.noalias() = ws.Hp.topRows(nl).transpose() * lambda;
+  ws.corr_q.resize(nq);
+  ws.corr_p.resize(np);
+  ws.arm.chol.solve(ws.rhs_q, ws.corr_q);
+  ws.tissue.chol.solve(ws.rhs_p, ws.corr_p);
+  const VecX du = ws.du_free + h * ws.corr_q;
+  const VecX dv = ws.dv_free + h * ws.corr_p;
   if (!du.allFinite() || !dv.allFinite()) {
     rep.status = {NumericStatus::not_finite, "corrective motion is not finite"};
     return rep;

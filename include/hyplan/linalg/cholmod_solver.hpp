@@ -31,6 +31,10 @@ class CholmodSolver {
 
   /// X = A^-1 B for a dense B with any number of columns. Requires a successful factorize().
   void solve_multi(ConstRef<MatX> B, Ref<MatX> X);
+  /// G = Bᵀ A⁻¹ B (B.cols() square, symmetric) as YᵀY with Y = L⁻¹ P B: one triangular solve
+  /// instead of two, and the columns of L that sparse right-hand sides never reach are skipped.
+  /// Requires a successful factorize() (simplicial LLᵀ).
+  void inverse_gram(ConstRef<MatX> B, Ref<MatX> G);
   /// x = A^-1 b.
   void solve(ConstRef<VecX> b, Ref<VecX> x);
   VecX solve(ConstRef<VecX> b);

@@ -85,15 +85,19 @@ class HybridArm;
 /// factorization (symbolic analysis done once).
 struct ArmWorkspace {
   kinematics::ChainData chain;
+  MatX J_chain;      ///< 6×k chain Jacobian at E
   SE3 X_WE = SE3::Identity();
   MatX3 x;           ///< N×3 all cylinder node positions
-  SpMat J;           ///< 3N × ndof mapping Jacobian
+  SpMat J;           ///< 3N × ndof mapping Jacobian (fixed pattern, values refilled)
+  MatX J_B;          ///< 3(|F|+|L|) × (k+6) dense rows of J for the first and last layers
   FemForces forces;  ///< cylinder elastic forces, element rotations
   SpMat K_x, M_x;    ///< node-space K⁺ and M (fixed pattern)
   SpMat A;           ///< A_q (ndof × ndof)
   VecX b;            ///< b_q
-  SpMat K_q;         ///< Jᵀ K⁺ J
+  SpMat K_q;         ///< Jᵀ K⁺ J (fixed pattern, the same as A and M_q)
   SpMat M_q;         ///< total projected mass
+  MatX X_BB, T_B, Q_BB;  ///< dense layer-layer block of a node-space matrix and its projection
+  VecX u, tau, y_x, z_x;  ///< velocity, generalized force, node-space scratch
   MatX M_robot;      ///< k×k joint-space mass of the links
   VecX tau_robot_g;  ///< k gravity torques of the links
   Mat6 M_probe;      ///< probe spatial inertia about P's origin (world axes)
@@ -101,6 +105,7 @@ struct ArmWorkspace {
   CholmodSolver chol;
   bool analyzed = false;
   double h = 0;      ///< time step the system was assembled with
+  double t_factor_ms = 0;  ///< wall time of the last numeric factorization
 };
 
 class HybridArm {
@@ -170,6 +175,25 @@ class HybridArm {
     Mat3 inertia_L;  // about the COM, in L_j
   };
   std::vector<LinkMass> link_masses_;
+
+  /// Projection Q = Jᵀ X J of a node-space matrix X (pattern of assembler_) into the fixed
+  /// pattern of A_q without sparse products (eq. 6 by blocks): J's rows are dense over the k
+  /// joint columns for the first layer F, dense over the 6 probe columns for the last layer L, and
+  /// the identity for free nodes, so
+  ///   Q_nn = X_nn,  Q_{r|p, n} = J_Bᵀ X_Bn,  Q_{rp, rp} = J_Bᵀ X_BB J_B   (B = F ∪ L dofs),
+  /// all written through value-slot maps computed once.
+  void project(const SpMat& X, ArmWorkspace& ws, SpMat& Q) const;
+  void build_projection();
+  std::vector<int> b_index_;     // per node-space dof: row in J_B (−1 for free dofs)
+  std::vector<int> dof_column_;  // per node-space dof: column in u (free) or the first column of its block
+  SpMat q_pattern_;              // pattern of A_q, K_q and M_q (both triangles, ndof × ndof)
+  SpMat j_pattern_;              // pattern of J
+  std::vector<int> j_slots_;     // J_B(b, c) → value index in J, (k+6) per row of J_B (−1: none)
+  std::vector<int> nn_src_, nn_dst_;          // free-free entries of X → slot
+  std::vector<int> bn_src_, bn_row_, bn_dst_;  // (B row, free column): first slot of the column run
+  std::vector<int> bb_src_, bb_i_, bb_j_;     // (B, B) entries → X_BB
+  std::vector<int> tl_slots_;                 // (k+6)² column-major slots of the rigid block
+  std::vector<int> mirror_src_, mirror_dst_;  // Q(n, rp) = Q(rp, n)
 };
 
 }  // namespace hyplan

@@ -55,6 +55,7 @@ struct TissueWorkspace {
   VecX b;
   CholmodSolver chol;
   double h = 0;
+  double t_factor_ms = 0;       ///< wall time of the last numeric factorization
 };
 
 class Tissue {

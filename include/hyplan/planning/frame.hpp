@@ -118,6 +118,7 @@ struct FrameReport {
   /// 0: contacts solved as δ_c ≥ 0; 1: existing penetration only held, not removed; 2: free-motion
   /// penetration held (see step_frame).
   int penetration_relaxed = 0;
+  /// t_assembly_ms includes t_factor_ms (the two numeric factorizations).
   double t_assembly_ms = 0, t_factor_ms = 0, t_free_ms = 0, t_collision_ms = 0, t_w_ms = 0,
          t_solve_ms = 0, t_correction_ms = 0;
 };
@@ -130,7 +131,13 @@ struct FrameWorkspace {
   std::vector<Contact> contacts;
   VecX du_free, dv_free;
   MatX Hq, Hp;   // rows × dofs
-  MatX Xq, Xp;   // A⁻¹ Hᵀ
+  /// Scratch of one side's compliance H A⁻¹ Hᵀ (frame.cpp, side_compliance).
+  struct Compliance {
+    std::vector<int> cols, rows;  // columns H touches, non-zero rows
+    MatX E, Z, HS, Ht, G, Wside;
+  };
+  Compliance cq, cp;
+  VecX rhs_q, rhs_p, corr_q, corr_p;
   MatX W;
   VecX delta_begin, delta0;
 };

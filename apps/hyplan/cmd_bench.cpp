@@ -1,0 +1,133 @@
+// `hyplan bench SCENE.yaml [--frames N]`: times the plan's inverse frames (insertion, then the
+// alignment on each target from the post-insertion state) and prints JSON on stdout.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "cli_json.hpp"
+#include "commands.hpp"
+#include "hyplan/scene/scene_build.hpp"
+#include "hyplan/scene/scene_io.hpp"
+
+namespace hyplan::cli {
+
+namespace {
+struct Series {
+  std::vector<double> v;
+  void add(double x) { v.push_back(x); }
+  double quantile(double q) const {
+    if (v.empty()) return 0;
+    std::vector<double> s = v;
+    std::sort(s.begin(), s.end());
+    return s[std::min(s.size() - 1, static_cast<size_t>(q * static_cast<double>(s.size())))];
+  }
+  nlohmann::json summary() const {
+    double sum = 0;
+    for (double x : v) sum += x;
+    return {{"median", quantile(0.5)}, {"p90", quantile(0.9)},
+            {"mean", v.empty() ? 0.0 : sum / static_cast<double>(v.size())}};
+  }
+};
+
+// peak resident set size of this process [MiB] (Linux /proc)
+double peak_rss_mib() {
+  std::ifstream f("/proc/self/status");
+  std::string key;
+  while (f >> key) {
+    if (key == "VmHWM:") {
+      double kb = 0;
+      f >> kb;
+      return kb / 1024.0;
+    }
+    f.ignore(1 << 20, '\n');
+  }
+  return 0;
+}
+}  // namespace
+
+void add_bench(CLI::App& app) {
+  struct Args {
+    std::string scene;
+    std::vector<std::string> set;
+    int frames = 0;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* c = app.add_subcommand(
+      "bench",
+      "Time the plan's inverse frames on a scene: the insertion, then the alignment on each "
+      "target from the post-insertion state (no bed search, no output files). Prints JSON: frame "
+      "time median/p90, the per-phase split, constraint counts and QP iterations.");
+  c->add_option("SCENE", a->scene, "scene file (YAML, docs/scene-format.md)")->required();
+  c->add_option("--set", a->set, "override a scene field: path=value (repeatable)");
+  c->add_option("--frames", a->frames, "stop after N frames (0: all the plan's frames)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  c->callback([a] {
+    using Clock = std::chrono::steady_clock;
+    const scene::SceneSpec sc = scene::load_scene(a->scene, a->set);
+    const scene::SceneAssets assets = scene::load_scene_assets(sc);
+    const auto t_build = Clock::now();
+    const auto m = scene::build_plan_model(sc, assets, 0.0);
+    const double build_ms =
+        std::chrono::duration<double, std::milli>(Clock::now() - t_build).count();
+    const PlanSettings ps = scene::plan_settings(sc);
+    std::atomic<bool> stop{false};
+    Series frame, assembly, factor, free_motion, collision, w, qp, correction, rows, contacts, iters;
+    int n = 0;
+    PlanOptions opt;
+    opt.interrupt = &stop;
+    opt.observer = [&](const std::string&, int, const PlanModel&, const CoupledState&,
+                       const FrameReport& f) {
+      assembly.add(f.t_assembly_ms - f.t_factor_ms);
+      factor.add(f.t_factor_ms);
+      free_motion.add(f.t_free_ms);
+      collision.add(f.t_collision_ms);
+      w.add(f.t_w_ms);
+      qp.add(f.t_solve_ms);
+      correction.add(f.t_correction_ms);
+      frame.add(f.t_assembly_ms + f.t_free_ms + f.t_collision_ms + f.t_w_ms + f.t_solve_ms +
+                f.t_correction_ms);
+      rows.add(f.num_actuators + f.num_contacts + f.num_effector_rows);
+      contacts.add(f.num_contacts);
+      iters.add(f.solver_iterations);
+      if (a->frames > 0 && ++n >= a->frames) stop.store(true);
+    };
+    const auto t0 = Clock::now();
+    CoupledState s0 = initial_coupled_state(m->sys);
+    FrameWorkspace ws = make_frame_workspace(m->sys);
+    run_insertion(*m, ps, s0, ws, opt, true);
+    for (int t = 0; t < static_cast<int>(m->targets.size()) && !stop.load(); ++t) {
+      CoupledState s = s0;
+      run_alignment(*m, ps, t, s, ws, opt, true);
+    }
+    const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    nlohmann::json j;
+    j["scene"] = a->scene;
+    j["frames"] = static_cast<int>(frame.v.size());
+    j["arm_dofs"] = m->arm->num_dofs();
+    j["cylinder_nodes"] = m->arm->cylinder().num_nodes();
+    j["grid_nodes"] = m->tissue->num_nodes();
+    j["median_frame_ms"] = frame.quantile(0.5);
+    j["p90_frame_ms"] = frame.quantile(0.9);
+    j["split_median_ms"] = {{"assembly", assembly.quantile(0.5)},
+                            {"factorization", factor.quantile(0.5)},
+                            {"free_motion", free_motion.quantile(0.5)},
+                            {"collision", collision.quantile(0.5)},
+                            {"rows_and_W", w.quantile(0.5)},
+                            {"qp_gs", qp.quantile(0.5)},
+                            {"correction", correction.quantile(0.5)}};
+    j["constraints"] = rows.summary();
+    j["contacts"] = contacts.summary();
+    j["qp_iterations"] = iters.summary();
+    j["frames_wall_s"] = wall_s;
+    j["model_build_ms"] = build_ms;
+    j["peak_rss_mib"] = peak_rss_mib();
+    print_json(j);
+    exit_code = kExitOk;
+  });
+}
+
+}  // namespace hyplan::cli

@@ -1,0 +1,63 @@
+// Numeric factorization and compliance solves of the default scene's two systems (after the
+// insertion): A_q (hybrid arm) and A_p (tissue grid with the embedded organs).
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include "hyplan/scene/scene_build.hpp"
+#include "hyplan/scene/scene_io.hpp"
+
+using namespace hyplan;
+
+namespace {
+struct Fixture {
+  std::unique_ptr<PlanModel> m;
+  CoupledState s;
+  FrameWorkspace ws;
+  static Fixture& get() {
+    static Fixture f = [] {
+      Fixture x;
+      const auto path =
+          std::filesystem::path(__FILE__).parent_path() / "../../data/scenes/prostate_biopsy.yaml";
+      const scene::SceneSpec sc = scene::load_scene(path.string());
+      const scene::SceneAssets assets = scene::load_scene_assets(sc);
+      x.m = scene::build_plan_model(sc, assets, 0.0);
+      const PlanSettings ps = scene::plan_settings(sc);
+      x.s = initial_coupled_state(x.m->sys);
+      x.ws = make_frame_workspace(x.m->sys);
+      run_insertion(*x.m, ps, x.s, x.ws, {}, false);
+      return x;
+    }();
+    return f;
+  }
+};
+
+void BM_ArmAssemble(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  for (auto _ : st) f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+  st.counters["factor_ms"] = f.ws.arm.t_factor_ms;
+  st.counters["nnz_A"] = static_cast<double>(f.ws.arm.A.nonZeros());
+  st.counters["nnz_L"] = static_cast<double>(f.ws.arm.chol.factor_nonzeros());
+}
+void BM_TissueAssemble(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  for (auto _ : st) f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  st.counters["factor_ms"] = f.ws.tissue.t_factor_ms;
+  st.counters["nnz_A"] = static_cast<double>(f.ws.tissue.A.nonZeros());
+  st.counters["nnz_L"] = static_cast<double>(f.ws.tissue.chol.factor_nonzeros());
+}
+void BM_TissueFactorize(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  for (auto _ : st) f.ws.tissue.chol.factorize(f.ws.tissue.A);
+}
+void BM_ArmFactorize(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+  for (auto _ : st) f.ws.arm.chol.factorize(f.ws.arm.A);
+}
+BENCHMARK(BM_ArmAssemble)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ArmFactorize)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TissueAssemble)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TissueFactorize)->Unit(benchmark::kMillisecond);
+}  // namespace

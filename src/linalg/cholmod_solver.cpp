@@ -27,11 +27,13 @@ struct CholmodSolver::Impl {
     cholmod_start(&common);
     common.print = 0;
     common.error_handler = nullptr;
-    // Simplicial LL^T: at hyplan's sizes (a few hundred to a few thousand dofs) it beats the
-    // supernodal path, whose BLAS calls cost more than they save (measured on the 528-dof
-    // cylinder: 1.25 ms simplicial vs 1.95 ms supernodal with single-threaded OpenBLAS; with the
-    // reference BLAS of this machine, default scene: arm 0.94 vs 1.05 ms, tissue 2.2 vs 4.3 ms).
-    common.supernodal = CHOLMOD_SIMPLICIAL;
+    // Simplicial LL^T unless the factor is dense enough for the supernodal path to pay off
+    // (CHOLMOD's flop count per nonzero of L, from the analysis). Measured with this machine's
+    // reference BLAS (docs/performance.md): at paper scale simplicial wins (arm 0.94 vs 1.05 ms,
+    // tissue 2.2 vs 4.3 ms; flops/nnz(L) 73 and 108), even at ×4 nodes (tissue 247), supernodal
+    // wins at ×8 (tissue 429: the frame drops from ~250 to ~165 ms).
+    common.supernodal = CHOLMOD_AUTO;
+    common.supernodal_switch = 300;
     common.final_ll = 1;  // keep LL^T
   }
   ~Impl() {

@@ -93,6 +93,7 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
         for (int i = 0; i < g; ++i)
           for (int c = 0; c < 3; ++c) Bm(3 * a + c, 3 * i + c) = em.W(a, i);
       em.K = Bm.transpose() * fm.element_rest(e).K * Bm;
+      em.K = (0.5 * (em.K + em.K.transpose())).eval();  // exactly symmetric: the frame loop mirrors blocks
       for (int i = 0; i < g; ++i)
         for (int j = 0; j < g; ++j)
           for (int c = 0; c < 3; ++c)
@@ -187,11 +188,15 @@ void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws)
     const Vector24d fe = corotational_force(rest, fm.X[em.element], x, R);
     for (int a = 0; a < 8; ++a)
       for (int i = 0; i < g; ++i) ws.f.segment<3>(3 * em.grid[i]) += em.W(a, i) * fe.segment<3>(3 * a);
+    // R K Rᵀ block by block; K is symmetric, so the block (jb, ib) is the transpose of (ib, jb)
     for (int jb = 0; jb < g; ++jb)
-      for (int ib = 0; ib < g; ++ib) {
+      for (int ib = 0; ib <= jb; ++ib) {
         const Mat3 blk = R * em.K.block<3, 3>(3 * ib, 3 * jb) * R.transpose();
         for (int d = 0; d < 3; ++d)
           for (int c = 0; c < 3; ++c) val[em.slots[(3 * jb + d) * 3 * g + 3 * ib + c]] += blk(c, d);
+        if (ib == jb) continue;
+        for (int d = 0; d < 3; ++d)
+          for (int c = 0; c < 3; ++c) val[em.slots[(3 * ib + c) * 3 * g + 3 * jb + d]] += blk(c, d);
       }
   }
 }

@@ -200,12 +200,29 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   HYPLAN_DEMAND(B.rows() == m.n && G.rows() == B.cols() && G.cols() == B.cols());
   const int n = m.n, nc = static_cast<int>(B.cols());
   if (nc == 0) return;
-  if (m.L->is_super || !m.L->is_ll) {
-    m.C.resize(n, nc);
-    solve_multi(B, m.C);
-    G.noalias() = B.transpose() * m.C;
+  if (m.L->is_super) {
+    // supernodal factor: Y = L⁻¹ (P B) by two CHOLMOD solves, G = YᵀY
+    m.C = B;
+    cholmod_dense b{};
+    b.nrow = static_cast<size_t>(n);
+    b.ncol = static_cast<size_t>(nc);
+    b.nzmax = b.nrow * b.ncol;
+    b.d = b.nrow;
+    b.x = m.C.data();
+    b.xtype = CHOLMOD_REAL;
+    b.dtype = CHOLMOD_DOUBLE;
+    cholmod_dense* PB = nullptr;
+    cholmod_solve2(CHOLMOD_P, m.L, &b, nullptr, &PB, nullptr, &m.Y, &m.E, &m.common);
+    HYPLAN_DEMAND(PB != nullptr);
+    cholmod_solve2(CHOLMOD_L, m.L, PB, nullptr, &m.X, nullptr, &m.Y, &m.E, &m.common);
+    cholmod_free_dense(&PB, &m.common);
+    HYPLAN_DEMAND(m.X != nullptr);
+    const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>(m.X->x), n, nc,
+                                                            Eigen::OuterStride<>(static_cast<Eigen::Index>(m.X->d)));
+    G.noalias() = Y.transpose() * Y;
     return;
   }
+  HYPLAN_DEMAND(m.L->is_ll);
   const int* Lp = static_cast<const int*>(m.L->p);
   const int* Li = static_cast<const int*>(m.L->i);
   const int* Lnz = static_cast<const int*>(m.L->nz);
@@ -242,6 +259,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
 
 int CholmodSolver::rows() const { return impl_->n; }
 bool CholmodSolver::analyzed() const { return impl_->L != nullptr; }
+bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
 long CholmodSolver::factor_nonzeros() const {
   const Impl& m = *impl_;

@@ -43,6 +43,8 @@ class CholmodSolver {
   int rows() const;
   bool analyzed() const;
   bool factorized() const;
+  /// Whether the analysis chose CHOLMOD's supernodal path (dense enough factors).
+  bool supernodal() const;
   /// Number of nonzeros in L (after factorize()).
   long factor_nonzeros() const;
 

@@ -61,3 +61,47 @@ BENCHMARK(BM_ArmFactorize)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TissueAssemble)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TissueFactorize)->Unit(benchmark::kMillisecond);
 }  // namespace
+
+namespace {
+// The compliance solves of one alignment frame's rows: tissue side W_p = H_p A_p⁻¹ H_pᵀ by one
+// triangular solve (inverse_gram) against two full solves of all rows (the previous method).
+struct FrameRows {
+  MatX Hp;
+  static FrameRows& get() {
+    static FrameRows r = [] {
+      Fixture& f = Fixture::get();
+      CoupledState s = f.s;
+      FrameSettings fs;
+      fs.inverse = true;
+      fs.quasi_static = true;
+      EffectorTask task;
+      task.kind = EffectorTask::Kind::needle_line;
+      task.target = &f.m->targets[0].map;
+      step_frame(f.m->sys, s, fs, task, f.ws);
+      FrameRows x;
+      x.Hp = f.ws.Hp;
+      f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+      return x;
+    }();
+    return r;
+  }
+};
+void BM_TissueComplianceGram(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  const MatX Ht = FrameRows::get().Hp.transpose();
+  MatX G(Ht.cols(), Ht.cols());
+  for (auto _ : st) f.ws.tissue.chol.inverse_gram(Ht, G);
+  st.counters["rows"] = static_cast<double>(Ht.cols());
+}
+void BM_TissueComplianceFullSolves(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  const MatX Ht = FrameRows::get().Hp.transpose();
+  MatX X(Ht.rows(), Ht.cols()), G(Ht.cols(), Ht.cols());
+  for (auto _ : st) {
+    f.ws.tissue.chol.solve_multi(Ht, X);
+    G.noalias() = Ht.transpose() * X;
+  }
+}
+BENCHMARK(BM_TissueComplianceGram)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TissueComplianceFullSolves)->Unit(benchmark::kMillisecond);
+}  // namespace

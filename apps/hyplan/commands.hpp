@@ -33,6 +33,8 @@ void add_phantom(CLI::App& app);
 void add_plan(CLI::App& app);
 void add_sweep(CLI::App& app);
 void add_simulate(CLI::App& app);
+/// `hyplan bench SCENE.yaml [--set path=value ...] [--frames N]` (cmd_bench.cpp)
+void add_bench(CLI::App& app);
 
 
 }  // namespace hyplan::cli

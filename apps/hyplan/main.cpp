@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
   add_plan(app);
   add_sweep(app);
   add_simulate(app);
+  add_bench(app);
 
   try {
     app.parse(argc, argv);

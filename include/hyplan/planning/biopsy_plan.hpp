@@ -61,7 +61,7 @@ struct PlanSettings {
   double alignment_tolerance = 1e-4;
   int insertion_frame_cap = 400, alignment_frame_cap = 400;
   double epsilon = 1e-3, w_rot = 0.05;
-  double joint_motion_weight = 0.002;  ///< [m/rad], FrameSettings::joint_motion_weight
+  double joint_motion_weight = 0.01;  ///< [m/rad], FrameSettings::joint_motion_weight
   double force_max = 5.0;
   double force_min = 0.0;
   double max_joint_step = 0.01;

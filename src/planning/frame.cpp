@@ -342,6 +342,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     const VecX qhi = set.q_upper.size() == k ? set.q_upper : arm.params().chain.upper_limits();
     pb.delta_a_lo = (s.arm.q_r.array() - set.max_joint_step).max(qlo.array());
     pb.delta_a_hi = (s.arm.q_r.array() + set.max_joint_step).min(qhi.array());
+    pb.energy_scale_rows = eerr;  // DESIGN §2b scale from the task rows only
     if (set.joint_motion_weight > 0) {
       // secondary objective rows w (δ_a − q_r), δ_a = W_a λ + δ⁰_a
       const double w = set.joint_motion_weight;

@@ -77,7 +77,10 @@ Structure build(const QpccProblem& p) {
     const double na = inf_norm(Waa);
     if (na > 0) {
       // DESIGN §2b: ε (‖W_eᵀW_e‖∞ / ‖W_aa‖∞) W_aa in the λ_a block
-      const double ne = inf_norm(Q);
+      const int rs = p.energy_scale_rows < 0 ? static_cast<int>(p.W_e.rows())
+                                             : std::min<int>(p.energy_scale_rows, p.W_e.rows());
+      const MatX We = p.W_e.topRows(rs);
+      const double ne = inf_norm(MatX(We.transpose() * We));
       const double scale = p.epsilon * (ne > 0 ? ne / na : 1.0);
       Q.topLeftCorner(k, k) += scale * 0.5 * (Waa + Waa.transpose());
     }

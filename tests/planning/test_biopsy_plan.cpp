@@ -42,7 +42,7 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
     EXPECT_LE(t.needle.miss_distance, t.radius) << t.name;
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
     EXPECT_LE(t.insertion.max_contact_force_sum, r.force_limit + 1e-9);
-    EXPECT_LE(t.alignment_error, 1e-3) << t.name;  // 1 mm; see the issue note for the 0.1 mm goal
+    EXPECT_LE(t.alignment_error, 1e-4) << t.name;  // DESIGN §4: 0.1 mm
     moved_bed += t.bed_height != 0.0;
   }
   // three targets at the nominal bed height, the fourth (T4, the most anterior) after the search

@@ -52,6 +52,9 @@ struct QpccProblem {
   double F_max = std::numeric_limits<double>::infinity();  ///< cap on Σλ_c [N]
   double F_min = 0.0;      ///< lower bound on Σλ_c while a contact is active [N] (0: none)
   double epsilon = 1e-3;   ///< ε of the energy term
+  /// Leading rows of W_e that define the energy term's scale ‖W_eᵀW_e‖∞ (−1: all). Callers that
+  /// append secondary objective rows to W_e keep the scale of the task rows this way.
+  int energy_scale_rows = -1;
   int k() const { return static_cast<int>(W_a.rows()); }
   int c() const { return static_cast<int>(W_c.rows()); }
 };

@@ -13,6 +13,23 @@ option(BUILD_SHARED_LIBS "Build hyplan as a shared library" ON)
 option(HYPLAN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HYPLAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
 
+option(HYPLAN_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(HYPLAN_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang; implies the sanitizers)" OFF)
+
+# --- sanitizers and fuzzing (docs/hardening.md) -----------------------------------------------
+if(HYPLAN_SANITIZE OR HYPLAN_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(HYPLAN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "HYPLAN_FUZZ needs clang: CXX=clang++ cmake -S . -B build-fuzz -DHYPLAN_FUZZ=ON")
+  endif()
+  # the library gets the coverage instrumentation; only the fuzz targets link libFuzzer's main
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -82,4 +99,7 @@ if(HYPLAN_BUILD_TESTS)
 endif()
 if(HYPLAN_BUILD_BENCHMARKS)
   add_subdirectory(tests/bench)
+endif()
+if(HYPLAN_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

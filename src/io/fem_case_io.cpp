@@ -49,7 +49,8 @@ StaticProblem parse_fem_case(const std::string& text, const std::string& source)
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number literal beyond double (e.g. 1e400)
     HYPLAN_THROW_UNLESS(false, source << ": not valid JSON (" << e.what() << ")");
   }
   const json* c = &doc;

@@ -15,6 +15,30 @@ namespace hyplan::kinematics {
 
 namespace {
 
+// Byte offset of the first NUL or malformed UTF-8 sequence, or npos. TinyXML 2.6 (under urdfdom)
+// steps over a multi-byte sequence by its lead byte alone, so a lead byte near the end of the text
+// makes it read past the terminating NUL (a heap overflow found by fuzzing: tests/data/
+// fuzz_regressions/urdf/). XML 1.0 documents without an encoding declaration are UTF-8 anyway.
+size_t first_bad_utf8(const std::string& s) {
+  const auto* b = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = b[i];
+    if (c == 0) return i;
+    size_t len = 0;
+    if (c < 0x80) len = 1;
+    else if (c >= 0xC2 && c <= 0xDF) len = 2;
+    else if (c >= 0xE0 && c <= 0xEF) len = 3;
+    else if (c >= 0xF0 && c <= 0xF4) len = 4;
+    else return i;
+    if (i + len > n) return i;
+    for (size_t k = 1; k < len; ++k)
+      if ((b[i + k] & 0xC0) != 0x80) return i;
+    i += len;
+  }
+  return std::string::npos;
+}
+
 SE3 to_se3(const urdf::Pose& pose) {
   SE3 X = SE3::Identity();
   Quat q(pose.rotation.w, pose.rotation.x, pose.rotation.y, pose.rotation.z);
@@ -116,6 +140,11 @@ LinkInertia SerialChain::body_inertia(int j) const {
 
 SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& base_link,
                                const std::string& tip_link, const std::string& source) {
+  const size_t bad = first_bad_utf8(urdf_xml);
+  HYPLAN_THROW_UNLESS(bad == std::string::npos,
+                      source << ": expected UTF-8 text, got a NUL byte or an invalid UTF-8 sequence "
+                                "at byte "
+                             << bad);
   urdf::ModelInterfaceSharedPtr model;
   try {
     model = urdf::parseURDF(urdf_xml);

@@ -29,6 +29,18 @@ double number(const json& j, const std::string& file, const std::string& what) {
   return v;
 }
 
+// An int field. json's get<int>() of a float like 1e30 is a float-to-int overflow (undefined
+// behaviour, found by UBSan on tests/data/fuzz_regressions/qp_case/), and of 2.5 a silent truncation.
+int integer(const json& j, const std::string& file, const std::string& what) {
+  HYPLAN_THROW_UNLESS(j.is_number_integer(), file << ": field \"" << what
+                                                  << "\": expected an integer, got " << j.dump());
+  const auto v = j.get<long long>();
+  HYPLAN_THROW_UNLESS(j.is_number_unsigned() ? j.get<unsigned long long>() <= 2147483647ULL
+                                             : (v >= -2147483647LL && v <= 2147483647LL),
+                      file << ": field \"" << what << "\": integer out of range: " << j.dump());
+  return static_cast<int>(v);
+}
+
 // a list of numbers; null means `null_value` (±inf) when allowed
 VecX vector_field(const json& j, const char* key, const std::string& file, Eigen::Index size,
                   double null_value, bool allow_null) {
@@ -54,8 +66,8 @@ VecX vector_field(const json& j, const char* key, const std::string& file, Eigen
 SpMat triplets(const json& j, const char* key, const std::string& file, int rows, int cols) {
   const json& t = field(j, key, file);
   const std::string k(key);
-  const int r = field(t, "rows", file).get<int>();
-  const int c = field(t, "cols", file).get<int>();
+  const int r = integer(field(t, "rows", file), file, k + ".rows");
+  const int c = integer(field(t, "cols", file), file, k + ".cols");
   HYPLAN_THROW_UNLESS(r == rows && c == cols, file << ": field \"" << k << "\": expected " << rows
                                                    << "x" << cols << ", got " << r << "x" << c);
   const json &I = field(t, "i", file), &Jc = field(t, "j", file), &V = field(t, "v", file);
@@ -65,7 +77,8 @@ SpMat triplets(const json& j, const char* key, const std::string& file, int rows
   std::vector<Triplet> tr;
   tr.reserve(I.size());
   for (size_t e = 0; e < I.size(); ++e) {
-    const int ii = I[e].get<int>(), jj = Jc[e].get<int>();
+    const std::string at = k + "[" + std::to_string(e) + "]";
+    const int ii = integer(I[e], file, at + ".i"), jj = integer(Jc[e], file, at + ".j");
     HYPLAN_THROW_UNLESS(ii >= 0 && ii < rows && jj >= 0 && jj < cols,
                         file << ": field \"" << k << "\": entry " << e << " index (" << ii << ", "
                              << jj << ") out of range");
@@ -90,8 +103,8 @@ QpCase read_qp_case(const std::string& path) {
   QpCase c;
   try {
     c.name = j.value("name", std::string());
-    const int n = field(j, "n", path).get<int>();
-    const int m = field(j, "m", path).get<int>();
+    const int n = integer(field(j, "n", path), path, "n");
+    const int m = integer(field(j, "m", path), path, "m");
     HYPLAN_THROW_UNLESS(n > 0 && m >= 0, path << ": fields \"n\"/\"m\": expected n > 0, m >= 0");
     const SpMat P = triplets(j, "P", path, n, n);
     c.A_file = triplets(j, "A", path, m, n);

@@ -2,6 +2,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <fstream>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -25,6 +26,59 @@ std::string lower_ext(const std::filesystem::path& p) {
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
   return e;
+}
+
+// Checks the header of a PLY file (one that starts with the "ply" line) against the grammar of the
+// format before assimp sees it: assimp 5.2's PLY reader loops for ever, re-reading at end of file,
+// on a header line such as `property l 0` (found by fuzz_mesh; tests/data/fuzz_regressions/mesh/).
+void check_ply_header(const std::filesystem::path& path, const std::string& name) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  if (!std::getline(in, line)) return;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  if (line != "ply") return;  // not PLY: assimp picks another reader
+  static const char* const kTypes[] = {"char",   "uchar",  "short", "ushort",  "int",
+                                       "uint",   "float",  "double", "int8",   "uint8",
+                                       "int16",  "uint16", "int32", "uint32",  "float32",
+                                       "float64"};
+  const auto is_type = [](const std::string& t) {
+    return std::find_if(std::begin(kTypes), std::end(kTypes),
+                        [&](const char* k) { return t == k; }) != std::end(kTypes);
+  };
+  int number = 1;
+  bool format = false;
+  while (std::getline(in, line)) {
+    ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string kw, a, b, c, extra;
+    ls >> kw;
+    bool ok = false;
+    if (kw == "end_header") {
+      HYPLAN_THROW_UNLESS(format, "read_triangle_mesh: " << name << ": PLY header without a "
+                                                                    "format line");
+      return;
+    } else if (kw == "comment" || kw == "obj_info") {
+      ok = true;
+    } else if (kw == "format") {
+      ok = bool(ls >> a >> b) && !(ls >> extra) &&
+           (a == "ascii" || a == "binary_little_endian" || a == "binary_big_endian");
+      format = ok;
+    } else if (kw == "element") {
+      long long count = -1;
+      ok = bool(ls >> a >> count) && count >= 0 && !(ls >> extra);
+    } else if (kw == "property") {
+      if (ls >> a && a == "list")
+        ok = bool(ls >> a >> b >> c) && is_type(a) && is_type(b) && !(ls >> extra);
+      else
+        ok = bool(ls >> b) && is_type(a) && !(ls >> extra);
+    }
+    HYPLAN_THROW_UNLESS(ok, "read_triangle_mesh: " << name << ": PLY header line " << number
+                                                   << ": expected format/element/property/"
+                                                      "comment/end_header, got \""
+                                                   << line.substr(0, 80) << "\"");
+  }
+  HYPLAN_THROW_UNLESS(false, "read_triangle_mesh: " << name << ": PLY header without end_header");
 }
 
 double bbox_diag2(const MatX3& V) {
@@ -132,6 +186,8 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
                       "read_triangle_mesh: " << name << ": file not found (or not a regular file)");
   HYPLAN_THROW_UNLESS(std::isfinite(opts.scale) && opts.scale > 0,
                       "read_triangle_mesh: scale: expected > 0, got " << opts.scale);
+
+  check_ply_header(path, name);
 
   Assimp::Importer importer;
   // normals, texture coordinates and colours would keep STL's per-face vertices apart

@@ -28,15 +28,19 @@ std::string lower_ext(const std::filesystem::path& p) {
   return e;
 }
 
-// Checks the header of a PLY file (one that starts with the "ply" line) against the grammar of the
+// Checks the header of a PLY file (by extension or a leading "ply") against the grammar of the
 // format before assimp sees it: assimp 5.2's PLY reader loops for ever, re-reading at end of file,
 // on a header line such as `property l 0` (found by fuzz_mesh; tests/data/fuzz_regressions/mesh/).
 void check_ply_header(const std::filesystem::path& path, const std::string& name) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
-  if (!std::getline(in, line)) return;
+  std::getline(in, line);
+  // assimp picks the reader by extension first, then by content (a leading "ply" token)
+  const std::string ext = lower_ext(path);
+  if (ext != ".ply" && (ext == ".stl" || ext == ".obj" || line.rfind("ply", 0) != 0)) return;
   if (!line.empty() && line.back() == '\r') line.pop_back();
-  if (line != "ply") return;  // not PLY: assimp picks another reader
+  HYPLAN_THROW_UNLESS(line == "ply", "read_triangle_mesh: " << name << ": PLY: expected the first "
+                                                                      "line \"ply\"");
   static const char* const kTypes[] = {"char",   "uchar",  "short", "ushort",  "int",
                                        "uint",   "float",  "double", "int8",   "uint8",
                                        "int16",  "uint16", "int32", "uint32",  "float32",

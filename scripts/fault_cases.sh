@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Numerical-fault table (issue 9): runs `hyplan plan` on the default scene with extreme but legal
 # parameters and prints one markdown row per case: exit code, insertion status/cause, target
-# statuses/causes, and whether report.json holds a non-finite number (nlohmann writes NaN/Inf as null).
+# statuses/causes, and whether report.json holds a non-finite number (nlohmann writes NaN/Inf as
+# null; entry_point_m is the one field that is null by definition, when the needle misses).
 #   HYPLAN=build/hyplan bash scripts/fault_cases.sh [OUT_DIR]
 set -uo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -44,7 +45,9 @@ except Exception:
     print("no report | " + (err[-1][:160].replace("|", "/") if err else "") + " | n/a")
     sys.exit()
 def nulls(v, path=""):
-    if v is None: yield path
+    # entry_point_m is null by definition when the needle misses the prostate (report-format.md)
+    if v is None:
+        if not path.endswith("entry_point_m"): yield path
     elif isinstance(v, dict):
         for k, x in v.items(): yield from nulls(x, path + "." + k)
     elif isinstance(v, list):

@@ -68,11 +68,6 @@ TriangleMesh probe_mesh(const PlanModel& m, const CoupledState& s, int sides = 1
   return t;
 }
 
-MatX3 rows3(const VecX& v) {
-  MatX3 x(v.size() / 3, 3);
-  for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = v.segment<3>(3 * i).transpose();
-  return x;
-}
 
 void append(TriangleMesh& dst, const MatX3& V, const MatX3i& F) {
   const Eigen::Index n0 = dst.V.rows(), f0 = dst.F.rows();
@@ -103,7 +98,7 @@ void VtkSeriesWriter::frame(const std::string& step, int frame, const PlanModel&
   const std::string c = numbered("cylinder", frame, "vtu"), g = numbered("grid", frame, "vtu"),
                     o = numbered("organs", frame, "vtp"), p = numbered("probe", frame, "vtp");
   write_vtu(d / c, ws.x, m.arm->cylinder().mesh.hexes);
-  write_vtu(d / g, rows3(s.tissue.p), m.tissue->grid_fem().mesh.hexes);
+  write_vtu(d / g, as_rows3(s.tissue.p), m.tissue->grid_fem().mesh.hexes);
   // organs with an organ-id cell field
   VtpGeometry og;
   std::vector<double> ids;
@@ -111,7 +106,7 @@ void VtkSeriesWriter::frame(const std::string& step, int frame, const PlanModel&
   all.V.resize(0, 3);
   all.F.resize(0, 3);
   for (size_t i = 0; i < m.surfaces.size(); ++i) {
-    append(all, rows3(m.surfaces[i].map.apply(s.tissue.p)), m.surfaces[i].mesh_P.F);
+    append(all, as_rows3(m.surfaces[i].map.apply(s.tissue.p)), m.surfaces[i].mesh_P.F);
     ids.insert(ids.end(), m.surfaces[i].mesh_P.F.rows(), static_cast<double>(i));
   }
   og.points = all.V;
@@ -157,7 +152,7 @@ TriangleMesh scene_mesh(const PlanModel& m, const CoupledState& s) {
   append(all, ws.x, hex_surface(m.arm->cylinder().mesh.hexes));
   const TriangleMesh pm = probe_mesh(m, s);
   append(all, pm.V, pm.F);
-  for (const MappedSurface& su : m.surfaces) append(all, rows3(su.map.apply(s.tissue.p)), su.mesh_P.F);
+  for (const MappedSurface& su : m.surfaces) append(all, as_rows3(su.map.apply(s.tissue.p)), su.mesh_P.F);
   return all;
 }
 

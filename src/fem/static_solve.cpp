@@ -73,11 +73,6 @@ Setup setup(const StaticProblem& p) {
   return s;
 }
 
-MatX3 to_rows(const VecX& u) {
-  MatX3 U(u.size() / 3, 3);
-  for (Eigen::Index i = 0; i < U.rows(); ++i) U.row(i) = u.segment<3>(3 * i).transpose();
-  return U;
-}
 }  // namespace
 
 StaticResult solve_linear_static(const StaticProblem& p) {
@@ -100,7 +95,7 @@ StaticResult solve_linear_static(const StaticProblem& p) {
     if (!res.status.ok()) {
       res.status.cause = "stiffness matrix of the free dofs: " + res.status.cause +
                          " (are enough dofs held to prevent rigid motion?)";
-      res.displacements = to_rows(u);
+      res.displacements = as_rows3(u);
       return res;
     }
     const VecX uf = chol.solve(rhs);
@@ -109,7 +104,7 @@ StaticResult solve_linear_static(const StaticProblem& p) {
       if (s.free_map[g] >= 0) u(g) = uf(s.free_map[g]);
     res.iterations = 1;
   }
-  res.displacements = to_rows(u);
+  res.displacements = as_rows3(u);
   const VecX r = K * u - s.f_ext;
   res.reactions = VecX::Zero(n3);
   for (int g : s.fixed) res.reactions(g) = r(g);
@@ -135,7 +130,7 @@ StaticResult solve_corotational_static(const StaticProblem& p, const StaticOptio
   VecX x = X;
   FemForces forces;
   VecX r(s.nfree), dx(s.nfree);
-  auto positions = [&](const VecX& v) { return to_rows(v); };
+  auto positions = [&](const VecX& v) { return as_rows3(v); };
   for (int step = 1; step <= o.load_steps; ++step) {
     const double lam = static_cast<double>(step) / o.load_steps;
     for (int g : s.fixed) x(g) = X(g) + lam * s.u_d(g);
@@ -155,7 +150,7 @@ StaticResult solve_corotational_static(const StaticProblem& p, const StaticOptio
       if (!std::isfinite(res.residual)) {
         res.status = {NumericStatus::not_finite, "residual became non-finite at load step " +
                                                      std::to_string(step)};
-        res.displacements = to_rows(x - X);
+        res.displacements = as_rows3(x - X);
         return res;
       }
       if (res.residual <= o.tolerance * scale || s.nfree == 0) {
@@ -168,7 +163,7 @@ StaticResult solve_corotational_static(const StaticProblem& p, const StaticOptio
       if (!res.status.ok()) {
         res.status.cause = "tangent stiffness at load step " + std::to_string(step) + ": " +
                            res.status.cause;
-        res.displacements = to_rows(x - X);
+        res.displacements = as_rows3(x - X);
         return res;
       }
       chol.solve(r, dx);
@@ -187,12 +182,12 @@ StaticResult solve_corotational_static(const StaticProblem& p, const StaticOptio
                     "Newton did not converge in " + std::to_string(o.max_iterations) +
                         " iterations at load step " + std::to_string(step) + " (residual " +
                         std::to_string(res.residual) + " N)"};
-      res.displacements = to_rows(x - X);
+      res.displacements = as_rows3(x - X);
       return res;
     }
   }
   res.status = {};
-  res.displacements = to_rows(x - X);
+  res.displacements = as_rows3(x - X);
   compute_elastic_forces(m, positions(x), forces);
   res.reactions = VecX::Zero(n3);
   for (int g : s.fixed) res.reactions(g) = -(forces.f(g) + s.f_ext(g));

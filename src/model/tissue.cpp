@@ -8,18 +8,6 @@
 
 namespace hyplan {
 
-namespace {
-VecX flat(const MatX3& x) {
-  VecX v(3 * x.rows());
-  for (Eigen::Index i = 0; i < x.rows(); ++i) v.segment<3>(3 * i) = x.row(i).transpose();
-  return v;
-}
-MatX3 rows(const VecX& v) {
-  MatX3 x(v.size() / 3, 3);
-  for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = v.segment<3>(3 * i).transpose();
-  return x;
-}
-}  // namespace
 
 Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
   params_.grid.validate();
@@ -38,7 +26,7 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
   mesh.nodes = g.node_positions();
   grid_fem_ = build_fem_model(mesh, params_.material, params_.fem, "patient.grid");
   grid_assembler_ = HexAssembler(mesh.hexes, all_dofs(num_nodes()), num_dofs());
-  p_rest_ = flat(mesh.nodes);
+  p_rest_ = flatten_rows3(mesh.nodes);
   // springs on the held faces
   std::vector<char> held(num_nodes(), 0);
   for (const std::string& face : params_.fixed_faces) {
@@ -157,7 +145,7 @@ TissueWorkspace Tissue::make_workspace() const {
 
 void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
-  const MatX3 P = rows(s.p);
+  const MatX3 P = as_rows3(s.p);
   // the grid: co-rotational forces and R K Rᵀ into the fixed pattern
   compute_elastic_forces(grid_fem_, P, ws.grid_forces);
   HexAssembler::set_zero(ws.K_p);
@@ -240,11 +228,11 @@ StatusReport Tissue::solve_static(TissueState& s, const VecX& f_ext, TissueWorks
 }
 
 double Tissue::elastic_energy(const TissueState& s) const {
-  double E = hyplan::elastic_energy(grid_fem_, rows(s.p));
+  double E = hyplan::elastic_energy(grid_fem_, as_rows3(s.p));
   const VecX d = s.p - p_rest_;
   E += 0.5 * d.dot(K_springs_ * d);
   for (size_t v = 0; v < vol_fem_.size(); ++v)
-    E += hyplan::elastic_energy(vol_fem_[v], rows(vol_map_[v].jacobian() * s.p));
+    E += hyplan::elastic_energy(vol_fem_[v], as_rows3(vol_map_[v].jacobian() * s.p));
   return E;
 }
 

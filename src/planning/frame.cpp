@@ -20,11 +20,6 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-MatX3 rows3(const VecX& v) {
-  MatX3 x(v.size() / 3, 3);
-  for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = v.segment<3>(3 * i).transpose();
-  return x;
-}
 
 // World positions of the probe's capsule samples.
 MatX3 probe_samples_W(const CoupledSystem& sys, const ArmState& s) {
@@ -239,7 +234,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   t0 = Clock::now();
   ws.contacts.clear();
   if (sys.wall) {
-    const MatX3 V = rows3(sys.wall->map.apply(s.tissue.p));
+    const MatX3 V = as_rows3(sys.wall->map.apply(s.tissue.p));
     if (!ws.bvh_built) {
       ws.bvh.build(V, sys.wall->faces);
       ws.bvh_built = true;

@@ -26,6 +26,13 @@ using VecXi = Eigen::VectorXi;
 using SpMat = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
 using Triplet = Eigen::Triplet<double, int>;
 
+/// A node-major 3N vector (x0 y0 z0 x1 ...) as #N×3 rows, and back (MatX3 is row-major, so both are
+/// plain copies of the same memory layout).
+inline MatX3 as_rows3(const VecX& v) {
+  return Eigen::Map<const MatX3>(v.data(), v.size() / 3, 3);
+}
+inline VecX flatten_rows3(const MatX3& x) { return Eigen::Map<const VecX>(x.data(), x.size()); }
+
 template <typename T>
 using Ref = Eigen::Ref<T>;
 template <typename T>

@@ -38,7 +38,9 @@ struct McpSolution {
   bool ok = false;
   VecX lambda;
   std::string status, cause;
-  int iterations = 0;
+  int iterations = 0;     ///< Gauss-Seidel sweeps
+  int qp_iterations = 0;  ///< working-set changes of the QP finish (0: GS alone converged)
+  bool qp_finish = false; ///< the returned λ came from the QP finish
   double residual = 0;
 };
 
@@ -81,9 +83,11 @@ McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constra
       w.x = lc;
       const qp::QpResult qr = qp::solve_qp(q, {}, w);
       if (qr.status == qp::QpStatus::optimal &&
-          constraint::mcp_residual(Wr, dr, types, qr.x) < constraint::mcp_residual(Wr, dr, types, lc))
+          constraint::mcp_residual(Wr, dr, types, qr.x) < constraint::mcp_residual(Wr, dr, types, lc)) {
         lc = qr.x.cwiseMax(0.0);
-      out.iterations += qr.iterations;
+        out.qp_finish = true;
+      }
+      out.qp_iterations = qr.iterations;
     }
     out.residual = constraint::mcp_residual(Wr, dr, types, lc);
     out.status = out.residual <= gs.tolerance ? "converged" : "max_iterations";
@@ -316,7 +320,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     const McpSolution mcp =
         solve_direct_mcp(ws.W.topLeftCorner(nl, nl), ws.delta0.head(nl), k, set.gs,
                          (VecX(nl) << s.lambda_a, lc_prev).finished());
-    rep.solver = "gauss_seidel";
+    rep.solver = mcp.qp_finish ? "gauss_seidel+qp" : "gauss_seidel";  // who produced λ
     rep.solver_status = mcp.status;
     rep.solver_iterations = mcp.iterations;
     rep.gs_residual = mcp.residual;

@@ -109,7 +109,7 @@ struct FrameReport {
   double effector_error_predicted = 0;  ///< ‖δ_e‖ predicted at the end of the frame [m]
   double contact_force_sum = 0;  ///< Σλ_c [N]
   double min_gap = 0;            ///< smallest contact gap at the start of the frame [m]
-  std::string solver;            ///< "gauss_seidel" or "qpcc"
+  std::string solver;            ///< "gauss_seidel", "gauss_seidel+qp" (QP finish) or "qpcc"
   std::string solver_status;     ///< GsStatus / QpccStop text
   int solver_iterations = 0;     ///< GS sweeps, or QP iterations of the QPCC
   int pivots = 0;

@@ -2,7 +2,7 @@
 # Builds one libFuzzer target (clang, ASan+UBSan, into ./build-fuzz) and runs it for SECONDS with a
 # corpus seeded from the shipped data. Not part of CI (docs/hardening.md).
 #   bash scripts/fuzz.sh TARGET SECONDS [extra libFuzzer flags]
-#   TARGET: scene | urdf | mesh | fem_case | qp_case
+#   TARGET: scene | urdf | mesh | fem_case | qp_case | lcp_case
 # Crashes/leaks/timeouts land in build-fuzz/artifacts/TARGET/; the grown corpus in
 # build-fuzz/corpus/TARGET (kept between runs). Reproduce: build-fuzz/fuzz/fuzz_TARGET FILE
 set -euo pipefail
@@ -45,6 +45,8 @@ case "$target" in
     cp "$here"/tests/data/reference/fem/*.json "$seeds"/ ;;
   qp_case)
     cp "$here"/tests/data/reference/qp/*.json "$seeds"/ ;;
+  lcp_case)
+    cp "$here"/tests/data/reference/lcp/*.json "$seeds"/ ;;
   *) echo "fuzz.sh: unknown target '$target'" >&2; exit 2 ;;
 esac
 regressions="$here/tests/data/fuzz_regressions/$target"

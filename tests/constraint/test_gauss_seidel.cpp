@@ -8,6 +8,7 @@
 #include <random>
 
 #include "hyplan/constraint/gauss_seidel.hpp"
+#include "hyplan/constraint/lcp_io.hpp"
 #include "hyplan/core/check.hpp"
 
 using namespace hyplan;
@@ -26,23 +27,21 @@ struct Lcp {
 };
 
 Lcp load(const std::string& name) {
-  std::ifstream in(kLcpDir + name + ".json");
-  const nlohmann::json j = nlohmann::json::parse(in);
+  const std::string path = kLcpDir + name + ".json";
+  const LcpCase lcp = read_lcp_case(path);  // the reader of `hyplan verify lcp`
+  std::ifstream in(path);
+  const nlohmann::json j = nlohmann::json::parse(in);  // the reference's own metadata
   Lcp c;
   c.name = name;
-  const int n = j["n"].get<int>();
-  c.M.resize(n, n);
-  c.q.resize(n);
-  for (int i = 0; i < n; ++i) {
-    c.q(i) = j["q"][i].get<double>();
-    for (int k = 0; k < n; ++k) c.M(i, k) = j["M"][i][k].get<double>();
-  }
+  c.M = lcp.M;
+  c.q = lcp.q;
+  EXPECT_EQ(c.q.size(), j["n"].get<int>()) << name;
   c.solvable = j["solvable"].get<bool>();
   c.symmetric_psd = j["symmetric_psd"].get<bool>();
   c.p_matrix = j["P_matrix"].is_boolean() && j["P_matrix"].get<bool>();
   if (j["z"].is_array()) {
-    c.z.resize(n);
-    for (int i = 0; i < n; ++i) c.z(i) = j["z"][i].get<double>();
+    c.z.resize(c.q.size());
+    for (Eigen::Index i = 0; i < c.q.size(); ++i) c.z(i) = j["z"][i].get<double>();
   }
   return c;
 }
@@ -206,4 +205,54 @@ TEST(VerifyLcpCli, PrintsJsonAndExitCodes) {
   EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify lcp " + kLcpDir + "index.json 2>/dev/null",
                 out),
             2);
+}
+
+// The LCP reader rejects every malformed case with an InputError naming the field; the message
+// is checked for the field so a wrong diagnosis fails too.
+TEST(LcpReader, MalformedCasesNameTheField) {
+  struct Bad {
+    const char* text;
+    const char* field;
+  };
+  const Bad bad[] = {
+      {"", "not valid JSON"},
+      {"[1, 2]", "\"q\""},
+      {R"({"q": [1]})", "\"M\""},
+      {R"({"q": [], "M": []})", "at least one"},
+      {R"({"q": [1, 2], "M": [[1, 0]]})", "expected 2 rows"},
+      {R"({"q": [1, "a"], "M": [[1, 0], [0, 1]]})", "q[1]"},
+      {R"({"q": [1, 2], "M": [[1, 0], [0]]})", "M[1]"},
+      {R"({"q": [1, 2], "M": [[1, 0], [0, null]]})", "M[1][1]"},
+      {R"({"q": [1e999], "M": [[1]]})", "not valid JSON"},  // beyond double: nlohmann out_of_range
+  };
+  for (const Bad& b : bad) {
+    try {
+      parse_lcp_case(b.text, "case.json");
+      ADD_FAILURE() << "accepted: " << b.text;
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("case.json"), std::string::npos) << what;
+      EXPECT_NE(what.find(b.field), std::string::npos) << b.text << " -> " << what;
+    }
+  }
+}
+
+// n = 20 000 declared by q with empty rows of M: rejected before any n×n matrix (3.2 GB) exists.
+TEST(LcpReader, DeclaredSizeDoesNotAllocateBeforeTheRowsAreChecked) {
+  const int n = 20000;
+  std::string text = "{\"q\": [";
+  for (int i = 0; i < n; ++i) text += i ? ",0" : "0";
+  text += "], \"M\": [";
+  for (int i = 0; i < n; ++i) text += i ? ",[]" : "[]";
+  text += "]}";
+  EXPECT_THROW(parse_lcp_case(text, "big.json"), InputError);
+}
+
+TEST(LcpReader, ReadsTheSameAsTheReferenceText) {
+  const LcpCase c = parse_lcp_case(R"({"q": [-1, 2.5], "M": [[2, 1], [1, 3]]})", "x.json");
+  ASSERT_EQ(c.q.size(), 2);
+  EXPECT_EQ(c.q(0), -1.0);
+  EXPECT_EQ(c.q(1), 2.5);
+  EXPECT_EQ(c.M(0, 1), 1.0);
+  EXPECT_EQ(c.M(1, 1), 3.0);
 }

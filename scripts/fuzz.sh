@@ -2,7 +2,7 @@
 # Builds one libFuzzer target (clang, ASan+UBSan, into ./build-fuzz) and runs it for SECONDS with a
 # corpus seeded from the shipped data. Not part of CI (docs/hardening.md).
 #   bash scripts/fuzz.sh TARGET SECONDS [extra libFuzzer flags]
-#   TARGET: scene | urdf | mesh | fem_case | qp_case | lcp_case
+#   TARGET: scene | urdf | mesh | fem_case | qp_case | lcp_case | markups
 # Crashes/leaks/timeouts land in build-fuzz/artifacts/TARGET/; the grown corpus in
 # build-fuzz/corpus/TARGET (kept between runs). Reproduce: build-fuzz/fuzz/fuzz_TARGET FILE
 set -euo pipefail
@@ -47,6 +47,15 @@ case "$target" in
     cp "$here"/tests/data/reference/qp/*.json "$seeds"/ ;;
   lcp_case)
     cp "$here"/tests/data/reference/lcp/*.json "$seeds"/ ;;
+  markups)
+    # first byte: 0 = .mrk.json, 1 = .fcsv
+    i=0
+    for f in $(find "$here"/data "$here"/tests/data -name '*.mrk.json' | sort); do
+      { printf '\x00'; cat "$f"; } >"$seeds/json_$i"; i=$((i + 1))
+    done
+    for f in $(find "$here"/data "$here"/tests/data -name '*.fcsv' | sort); do
+      { printf '\x01'; cat "$f"; } >"$seeds/fcsv_$i"; i=$((i + 1))
+    done ;;
   *) echo "fuzz.sh: unknown target '$target'" >&2; exit 2 ;;
 esac
 regressions="$here/tests/data/fuzz_regressions/$target"

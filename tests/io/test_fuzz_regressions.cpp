@@ -12,11 +12,13 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include "hyplan/constraint/lcp_io.hpp"
 #include "hyplan/core/check.hpp"
 #include "hyplan/io/fem_case.hpp"
 #include "hyplan/io/triangle_mesh.hpp"
 #include "hyplan/kinematics/serial_chain.hpp"
 #include "hyplan/qp/qp_problem_io.hpp"
+#include "hyplan/scene/markups.hpp"
 #include "hyplan/scene/scene_io.hpp"
 
 namespace fs = std::filesystem;
@@ -66,6 +68,14 @@ const std::map<std::string, std::function<void(const std::string&)>>& readers() 
       {"fem_case", [](const std::string& t) { hyplan::parse_fem_case(t, "<fuzz>"); }},
       {"qp_case",
        [](const std::string& t) { hyplan::qp::read_qp_case(write_temp(t, ".json").string()); }},
+      {"lcp_case", [](const std::string& t) { hyplan::constraint::parse_lcp_case(t, "<fuzz>"); }},
+      {"markups",
+       [](const std::string& t) {
+         if (t.empty()) return;
+         static const char* const kExt[] = {".mrk.json", ".fcsv"};
+         hyplan::scene::read_markups(
+             write_temp(t.substr(1), kExt[static_cast<unsigned char>(t[0]) % 2]));
+       }},
   };
   return r;
 }

@@ -2,7 +2,7 @@
 # Builds one libFuzzer target (clang, ASan+UBSan, into ./build-fuzz) and runs it for SECONDS with a
 # corpus seeded from the shipped data. Not part of CI (docs/hardening.md).
 #   bash scripts/fuzz.sh TARGET SECONDS [extra libFuzzer flags]
-#   TARGET: scene | urdf | mesh | fem_case | qp_case | lcp_case | markups
+#   TARGET: scene | urdf | mesh | fem_case | qp_case | lcp_case | markups | trajectory
 # Crashes/leaks/timeouts land in build-fuzz/artifacts/TARGET/; the grown corpus in
 # build-fuzz/corpus/TARGET (kept between runs). Reproduce: build-fuzz/fuzz/fuzz_TARGET FILE
 set -euo pipefail
@@ -56,6 +56,12 @@ case "$target" in
     for f in $(find "$here"/data "$here"/tests/data -name '*.fcsv' | sort); do
       { printf '\x01'; cat "$f"; } >"$seeds/fcsv_$i"; i=$((i + 1))
     done ;;
+  trajectory)
+    # first byte: joint count − 1 (arm5: 4)
+    printf '\x04t,q0,q1,q2,q3,q4\n0,0,0,0,0,0\n0.01,0.001,-0.002,0,0,0.1\n' >"$seeds/time.csv"
+    printf '\x04# no header\n0 0 0 0 0\n0.1,0.2,0.3,0.4,0.5\n' >"$seeds/plain.csv"
+    printf '\x04{"joints": [[0, 0, 0, 0, 0], [0.01, 0, 0, 0, 0]]}' >"$seeds/obj.json"
+    printf '\x01[[0, 1], [2, 3]]' >"$seeds/list.json" ;;
   *) echo "fuzz.sh: unknown target '$target'" >&2; exit 2 ;;
 esac
 regressions="$here/tests/data/fuzz_regressions/$target"

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <set>
 #include <sstream>
 
 #include <urdf_parser/urdf_parser.h>
@@ -166,8 +167,15 @@ SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& b
   std::vector<urdf::JointConstSharedPtr> path;
   std::ostringstream walked;
   walked << "'" << tip->name << "'";
+  // urdfdom accepts joint cycles that do not reach its root (found by fuzzing:
+  // tests/data/fuzz_regressions/urdf/joint_cycle.urdf); a link seen twice ends the walk
+  std::set<std::string> seen{tip->name};
   for (urdf::LinkConstSharedPtr l = tip; l->name != base_link;) {
     const urdf::LinkConstSharedPtr parent = l->getParent();
+    HYPLAN_THROW_UNLESS(parent == nullptr || seen.insert(parent->name).second,
+                        source << ": the joints form a cycle through link '"
+                               << (parent ? parent->name : std::string()) << "' (path from '"
+                               << tip_link << "' towards the root: " << walked.str() << ")");
     HYPLAN_THROW_UNLESS(parent != nullptr && l->parent_joint != nullptr,
                         source << ": link '" << base_link << "' is not an ancestor of link '"
                                << tip_link
@@ -187,8 +195,12 @@ SerialChain parse_serial_chain(const std::string& urdf_xml, const std::string& b
 
   // every link reached from `start` through fixed joints rides on `body`; the path's next
   // moving joint ends the body
+  std::set<std::string> collected;  // a cycle of fixed joints must not recurse for ever
   std::function<void(const urdf::Link&, int, const SE3&)> collect = [&](const urdf::Link& link,
                                                                         int body, const SE3& X_AL) {
+    HYPLAN_THROW_UNLESS(collected.insert(link.name).second,
+                        source << ": link '" << link.name << "' is reached twice through fixed "
+                                  "joints (the joints form a cycle)");
     chain.links.push_back({link.name, body, X_AL, to_inertia(link)});
     for (const auto& cj : link.child_joints) {
       if (cj->type != urdf::Joint::FIXED) continue;

@@ -77,6 +77,9 @@ MarkupPointList read_json(const fs::path& file, const std::string& text) {
     const long line = 1 + std::count(text.begin(), text.begin() + static_cast<long>(at), '\n');
     fail(file, std::to_string(line),
          std::string("expected markups JSON, got a syntax error: ") + e.what());
+  } catch (const json::exception& e) {
+    // out_of_range: a number literal beyond double (found by fuzzing: fuzz_regressions/markups)
+    fail(file, "", std::string("expected markups JSON, got ") + e.what());
   }
   if (!root.is_object() || !root.contains("markups") || !root["markups"].is_array())
     fail(file, " markups",

@@ -6,7 +6,8 @@ file(GLOB _deps CONFIGURE_DEPENDS "${_src}/core/*.cpp" "${_src}/linalg/*.cpp" "$
 add_library(hyplan_readers STATIC ${_deps}
   ${_src}/io/mesh_io.cpp ${_src}/io/fem_case_io.cpp ${_src}/kinematics/serial_chain.cpp
   ${_src}/qp/qp_problem_io.cpp ${_src}/scene/scene_io.cpp ${_src}/scene/scene.cpp
-  ${_src}/constraint/lcp_io.cpp ${_src}/scene/markups.cpp ${_src}/scene/image_frame.cpp)
+  ${_src}/constraint/lcp_io.cpp ${_src}/scene/markups.cpp ${_src}/scene/image_frame.cpp
+  ${_src}/planning/trajectory_io.cpp)
 target_include_directories(hyplan_readers PUBLIC "${PROJECT_SOURCE_DIR}/include")
 target_include_directories(hyplan_readers SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_link_libraries(hyplan_readers

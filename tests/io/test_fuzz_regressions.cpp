@@ -17,6 +17,7 @@
 #include "hyplan/io/fem_case.hpp"
 #include "hyplan/io/triangle_mesh.hpp"
 #include "hyplan/kinematics/serial_chain.hpp"
+#include "hyplan/planning/simulate.hpp"
 #include "hyplan/qp/qp_problem_io.hpp"
 #include "hyplan/scene/markups.hpp"
 #include "hyplan/scene/scene_io.hpp"
@@ -75,6 +76,12 @@ const std::map<std::string, std::function<void(const std::string&)>>& readers() 
          static const char* const kExt[] = {".mrk.json", ".fcsv"};
          hyplan::scene::read_markups(
              write_temp(t.substr(1), kExt[static_cast<unsigned char>(t[0]) % 2]));
+       }},
+      {"trajectory",
+       [](const std::string& t) {
+         if (t.empty()) return;
+         hyplan::read_joint_trajectory(write_temp(t.substr(1), ".traj").string(),
+                                       1 + static_cast<unsigned char>(t[0]) % 8);
        }},
   };
   return r;

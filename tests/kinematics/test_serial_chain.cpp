@@ -315,3 +315,23 @@ TEST(SerialChain, EmptyChainIsIdentity) {
   EXPECT_EQ(J.rows(), 6);
   EXPECT_EQ(J.cols(), 0);
 }
+
+// urdfdom accepts a cycle of joints that does not reach its root; the chain walk must reject it
+// instead of looping (a libFuzzer timeout before the fix: tests/data/fuzz_regressions/urdf).
+TEST(SerialChainErrors, JointCycleIsAnInputError) {
+  const std::string urdf = R"(<?xml version="1.0"?>
+<robot name="cycle">
+  <link name="base"/> <link name="a"/> <link name="b"/> <link name="c"/> <link name="tip"/>
+  <joint name="j0" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j1" type="revolute"><parent link="c"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="fixed"><parent link="c"/><child link="tip"/></joint>
+</robot>)";
+  const std::string msg = input_error_of([&] { parse_serial_chain(urdf, "base", "tip", "cycle.urdf"); });
+  // either urdfdom rejects it or the walk names the cycle; it must not hang or succeed
+  ASSERT_FALSE(msg.empty());
+  EXPECT_NE(msg.find("cycle.urdf"), std::string::npos) << msg;
+}

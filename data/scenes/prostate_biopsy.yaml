@@ -47,10 +47,13 @@ probe:                          # probe frame M: centre of the cylinder's last l
   radius: 0.01
   tip: [0, 0, 0.2]
   needle_origin: [0, 0, 0.2]    # the needle leaves the tip along the probe axis (DESIGN.md §2c)
-  # End-fire probe with a needle guide tilted 15 deg toward the anterior side (probe frame -x is
-  # world +z at the insertion pose): with the needle exactly on the probe axis the anterior targets
-  # need tilts whose wall forces exceed the 5 N cap (DESIGN.md 2c allows a tilted guide).
-  needle_direction: [-0.25881904510252074, 0, 0.9659258262890683]
+  # Needle guide tilted 40 deg toward the anterior side (probe frame -x is world +z at the
+  # insertion pose; DESIGN.md 2c allows a tilted guide). The prostate lies ~30 mm anterior of the
+  # rectum axis and the needle reaches 80 mm: on the probe axis the anterior targets need tilts
+  # whose wall forces exceed the 5 N cap, and a 15 deg guide reaches them only with the tip pulled
+  # back 40-70 mm, to the entry or out of it (planning.max_withdrawal now forbids that). At 40 deg
+  # every target is reached with the tip <= 30 mm back from the inserted pose (docs/validation.md).
+  needle_direction: [-0.6427876096865393, 0, 0.766044443118978]
   needle_max_depth: 0.08
   collision_samples: 21
 
@@ -94,3 +97,4 @@ planning:
   bed_search: true
   bed_search_evaluations: 12
   rest_velocity_tol: 1e-3       # [rad/s]
+  max_withdrawal: 0.04          # [m] the tip stays >= 20 mm inside the entry while aligning

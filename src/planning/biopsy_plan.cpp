@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <sstream>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -159,6 +160,13 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
   MatX Hq, Hp;
   effector_rows(m.sys, state, task, de, Hq, Hp);
   r.final_error = de.head(3).norm();
+  // the probe must stay in the rectum: withdrawal of the tip along the inserted axis
+  HYPLAN_DEMAND(!s.waypoints_P.empty());
+  const SE3 X_in = patient_to_world(m.bed_height, s.waypoints_P.back());
+  auto withdrawal = [&] {
+    return X_in.linear().col(2).dot(X_in.translation() - m.arm->X_W_tip(state.arm).translation());
+  };
+  r.max_withdrawal = withdrawal();
   int held = 0;
   for (int frame = 0; frame < s.alignment_frame_cap; ++frame) {
     if (interrupted(o)) {
@@ -177,6 +185,16 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
     if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
     effector_rows(m.sys, state, task, de, Hq, Hp);
     r.final_error = de.head(3).norm();
+    r.max_withdrawal = std::max(r.max_withdrawal, withdrawal());
+    if (withdrawal() > s.max_withdrawal) {
+      std::ostringstream why;
+      why << "alignment frame " << frame << ": the probe tip withdrew " << withdrawal() * 1e3
+          << " mm from the inserted pose (planning.max_withdrawal " << s.max_withdrawal * 1e3
+          << " mm): the needle would not start inside the rectum";
+      r.status = "withdrawn";
+      r.cause = why.str();
+      break;
+    }
     // converged: within tolerance and at rest, or within tolerance for 10 frames in a row (the
     // arm can keep moving in the null space of the rank-2 needle task: depth and roll are free)
     held = r.final_error <= s.alignment_tolerance ? held + 1 : 0;
@@ -231,6 +249,17 @@ NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& st
 }
 
 namespace {
+// After the shot: reached when the needle hits, unreachable otherwise; a probe withdrawn from
+// the rectum while aligning is unreachable whatever the needle does (it would start outside).
+void set_needle_status(TargetReport& t) {
+  if (t.alignment.status == "withdrawn") {
+    t.status = "unreachable";
+    t.cause = t.alignment.cause;
+    return;
+  }
+  t.status = t.needle.hit ? "reached" : "unreachable";
+}
+
 // Insertion + alignment + shot of one target at one bed height (fresh model, deterministic).
 TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings& s, int target,
                             double bed, const PlanOptions& o) {
@@ -253,7 +282,7 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
   }
   t.needle = shoot_needle(*m, target, st);
   t.joint_angles = st.arm.q_r;
-  t.status = t.needle.hit ? "reached" : "unreachable";
+  set_needle_status(t);
   t.final_state = st;
   return t;
 }
@@ -307,7 +336,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
     } else {
       t.needle = shoot_needle(*m, static_cast<int>(ti), st);
       t.joint_angles = st.arm.q_r;
-      t.status = t.needle.hit ? "reached" : "unreachable";
+      set_needle_status(t);
       t.final_state = st;
     }
     // bed-height search for a target missed at the nominal height (GN_DIRECT_L: deterministic)
@@ -339,7 +368,8 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
         if (it == c.cache->end())
           it = c.cache->emplace(bed, plan_target_at(*c.factory, *c.s, c.target, bed, *c.o)).first;
         const TargetReport& r = it->second;
-        const double val = (r.status == "failed" || r.status == "interrupted")
+        const double val = (r.status == "failed" || r.status == "interrupted" ||
+                            r.alignment.status == "withdrawn")
                                ? 1.0
                                : r.alignment_error + r.needle.miss_distance * (r.needle.hit ? 0.0 : 1.0) +
                                      1e-3 * std::abs(bed - c.s->bed_height);
@@ -377,7 +407,8 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
     t.max_contact_force_sum = std::max(t.insertion.max_contact_force_sum, t.alignment.max_contact_force_sum);
     if (o.progress)
       o.progress("  " + t.name + ": " + t.status + ", alignment error " +
-                 std::to_string(t.alignment_error * 1e3) + " mm, bed " + std::to_string(t.bed_height * 1e3) + " mm");
+                 std::to_string(t.alignment_error * 1e3) + " mm, bed " + std::to_string(t.bed_height * 1e3) + " mm" +
+                 (t.cause.empty() ? std::string() : " (" + t.cause + ")"));
     rep.targets.push_back(t);
   }
   if (rep.targets.size() < m->targets.size()) rep.complete = false;
@@ -409,6 +440,7 @@ json step_json(const StepReport& s) {
   j["final_angle_error_rad"] = s.final_angle_error;
   j["max_contact_force_sum_N"] = s.max_contact_force_sum;
   j["max_contacts"] = s.max_contacts;
+  j["max_withdrawal_m"] = s.max_withdrawal;
   j["mean_constraints"] = s.mean_constraints;
   j["qp_iterations"] = s.qp_iterations;
   j["pivots"] = s.pivots;

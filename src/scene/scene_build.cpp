@@ -137,6 +137,7 @@ PlanSettings plan_settings(const SceneSpec& sc) {
   s.force_min = p.force_min.value_or(0.0);
   s.max_joint_step = sc.robot.max_joint_step;
   s.rest_velocity_tol = p.rest_velocity_tol;
+  s.max_withdrawal = p.max_withdrawal;
   s.bed_search = p.bed_search;
   s.bed_search_evaluations = p.bed_search_evaluations;
   s.bed_height = sc.patient.bed_height;

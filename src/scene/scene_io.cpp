@@ -761,7 +761,7 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
               {"insertion_waypoints", "waypoint_step", "waypoint_step_angle", "insertion_tolerance",
                "insertion_tolerance_angle", "alignment_tolerance", "insertion_frame_cap",
                "alignment_frame_cap", "epsilon", "w_rot", "force_max", "force_min", "bed_search",
-               "bed_search_evaluations", "rest_velocity_tol"});
+               "bed_search_evaluations", "rest_velocity_tol", "max_withdrawal"});
   PlanningSpec p;
   const YAML::Node wps = m.required("insertion_waypoints", "a list of probe tip poses");
   if (!wps.IsSequence() || wps.size() == 0)
@@ -807,6 +807,8 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   p.bed_search_evaluations = m.integer("bed_search_evaluations", p.bed_search_evaluations, 1, "");
   p.rest_velocity_tol =
       m.number("rest_velocity_tol", p.rest_velocity_tol, kPositive, "a number > 0 rad/s");
+  p.max_withdrawal = m.number("max_withdrawal", p.max_withdrawal, kNonNegative,
+                              "a number >= 0 m (tip withdrawal allowed while aligning)");
   return p;
 }
 
@@ -1138,7 +1140,8 @@ std::string scene_to_yaml(const SceneSpec& s) {
   if (pl.force_min) o << "  force_min: " << num(*pl.force_min) << "\n";
   o << "  bed_search: " << (pl.bed_search ? "true" : "false") << "\n"
     << "  bed_search_evaluations: " << pl.bed_search_evaluations << "\n"
-    << "  rest_velocity_tol: " << num(pl.rest_velocity_tol) << "\n";
+    << "  rest_velocity_tol: " << num(pl.rest_velocity_tol) << "\n"
+    << "  max_withdrawal: " << num(pl.max_withdrawal) << "\n";
   return o.str();
 }
 

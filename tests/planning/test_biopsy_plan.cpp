@@ -1,6 +1,7 @@
-// Regression test of the whole plan on the shipped default scene (paper §V): every target reached,
-// the hard one only after the automatic bed-height change, the force cap never exceeded, and the
-// report reproducible bit for bit apart from its timing section.
+// Regression test of the whole plan on the shipped default scene (paper §V): every target reached
+// at the nominal bed height with the probe kept in the rectum, the force cap never exceeded, and
+// the report reproducible bit for bit apart from its timing section; the bed-height search and the
+// withdrawal rule on a probe whose needle guide cannot reach the targets from inside.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -15,9 +16,9 @@ struct PlanRun {
   PlanReport report;
   std::string json;
 };
-PlanRun run_default() {
+PlanRun run_default(const std::vector<std::string>& overrides = {}) {
   const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
-  const scene::SceneSpec sc = scene::load_scene(path);
+  const scene::SceneSpec sc = scene::load_scene(path, overrides);
   const scene::SceneAssets assets = scene::load_scene_assets(sc);
   const PlanReport r = run_biopsy_plan(
       [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, scene::plan_settings(sc));
@@ -32,29 +33,63 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
   EXPECT_EQ(r.insertion.status, "converged");
   EXPECT_LE(r.insertion.final_error, 1e-3);
   ASSERT_EQ(r.targets.size(), 4u);
-  int moved_bed = 0;
   for (const TargetReport& t : r.targets) {
-    std::printf("  %s: %s, alignment %.3e m, miss %.3e m, depth %.4f m, bed %+.4f m, max sum F %.4f N\n",
+    std::printf("  %s: %s, alignment %.3e m, miss %.3e m, depth %.4f m, bed %+.4f m, max sum F %.4f N,"
+                " withdrawal %.4f m\n",
                 t.name.c_str(), t.status.c_str(), t.alignment_error, t.needle.miss_distance,
-                t.needle.depth, t.bed_height, t.max_contact_force_sum);
+                t.needle.depth, t.bed_height, t.max_contact_force_sum, t.alignment.max_withdrawal);
     EXPECT_EQ(t.status, "reached") << t.name << ": " << t.cause;
     EXPECT_TRUE(t.needle.hit) << t.name;
     EXPECT_LE(t.needle.miss_distance, t.radius) << t.name;
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
     EXPECT_LE(t.insertion.max_contact_force_sum, r.force_limit + 1e-9);
     EXPECT_LE(t.alignment_error, 1e-4) << t.name;  // DESIGN §4: 0.1 mm
-    moved_bed += t.bed_height != 0.0;
+    // the needle starts inside the rectum: the tip stayed within planning.max_withdrawal (0.04 m)
+    EXPECT_LE(t.alignment.max_withdrawal, 0.04) << t.name;
+    EXPECT_EQ(t.bed_height, 0.0) << t.name;  // no bed change needed with the 40° guide
+    EXPECT_TRUE(t.bed_search.empty()) << t.name;
   }
-  // three targets at the nominal bed height, the fourth (T4, the most anterior) after the search
-  EXPECT_EQ(r.targets[3].name, "T4");
-  EXPECT_NE(r.targets[3].bed_height, 0.0);
-  EXPECT_EQ(moved_bed, 1);
   // a second run gives the same report, bit for bit, apart from the timing section
   const PlanRun b = run_default();
   EXPECT_EQ(a.json, b.json);
   const auto j = nlohmann::json::parse(a.json);
   EXPECT_FALSE(j.contains("timing"));
   EXPECT_EQ(j["totals"]["reached"], 4);
+}
+
+// A 15° guide (the earlier default) reaches the anterior targets only with the tip pulled back to
+// the entry: the alignment stops as "withdrawn", the bed search runs its evaluations (each a fresh
+// insertion and alignment) and the target is reported unreachable with the cause, never "reached"
+// from outside the rectum. Two evaluations per target keep the test short.
+TEST(BiopsyPlan, WithdrawnProbeIsUnreachableAfterTheBedSearch) {
+  const PlanRun a = run_default({"probe.needle_direction=[-0.25881904510252074, 0, 0.9659258262890683]",
+                                 "planning.bed_search_evaluations=2"});
+  const PlanReport& r = a.report;
+  ASSERT_EQ(r.targets.size(), 4u);
+  int withdrawn = 0;
+  for (const TargetReport& t : r.targets) {
+    std::printf("  15 deg guide: %s %s, withdrawal %.4f m, %zu bed evaluations\n", t.name.c_str(),
+                t.status.c_str(), t.alignment.max_withdrawal, t.bed_search.size());
+    EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
+    if (t.status == "reached") {
+      EXPECT_LE(t.alignment.max_withdrawal, 0.04) << t.name;
+      continue;
+    }
+    ++withdrawn;
+    EXPECT_EQ(t.status, "unreachable") << t.name;
+    EXPECT_NE(t.cause.find("max_withdrawal"), std::string::npos) << t.cause;
+    EXPECT_EQ(t.alignment.status, "withdrawn") << t.name;
+    EXPECT_GT(t.alignment.max_withdrawal, 0.04) << t.name;
+    // the nominal height plus the evaluations the search was allowed; withdrawn runs score 1
+    ASSERT_GE(t.bed_search.size(), 2u) << t.name;
+    EXPECT_LE(t.bed_search.size(), 3u) << t.name;
+    for (const BedEvaluation& e : t.bed_search) {
+      EXPECT_FALSE(e.hit && e.objective < 1.0) << t.name;  // such a height would have been taken
+      EXPECT_GE(e.bed_height, -0.05 - 1e-12);
+      EXPECT_LE(e.bed_height, 0.05 + 1e-12);
+    }
+  }
+  EXPECT_GE(withdrawn, 1);  // measured: T2, T3, T4 withdraw past 40 mm, T1 is reached (38 mm)
 }
 
 // The paper's Fig. 9 design study: the same plan with the 18 MPa and 0.08 MPa cylinders.

@@ -66,6 +66,11 @@ struct PlanSettings {
   double force_min = 0.0;
   double max_joint_step = 0.01;
   double rest_velocity_tol = 1e-3;
+  /// The probe must stay in the rectum while it aligns: the alignment stops ("withdrawn", the
+  /// target is then unreachable) when the tip has withdrawn more than this along the last
+  /// insertion waypoint's axis, measured from that waypoint [m]. The default leaves the tip at
+  /// least 20 mm inside the entry of the default scene (inserted 60 mm).
+  double max_withdrawal = 0.04;
   bool quasi_static = true;  ///< quasi-static inverse frames (FrameSettings::quasi_static)
   bool bed_search = true;
   int bed_search_evaluations = 12;
@@ -85,13 +90,17 @@ struct PlanOptions {
 
 /// Statistics of one step (insertion or alignment).
 struct StepReport {
-  std::string status;          ///< "converged", "frame_cap", "failed", "interrupted"
-  std::string cause;           ///< for "failed"
+  /// "converged", "frame_cap", "failed", "interrupted"; alignment also "withdrawn"
+  std::string status;
+  std::string cause;           ///< for "failed" and "withdrawn"
   int frames = 0;
   double final_error = 0;      ///< insertion: tip position error [m]; alignment: ‖δ_e‖ [m]
   double final_angle_error = 0;  ///< insertion: tip rotation error [rad]
   double max_contact_force_sum = 0;  ///< [N]
   double max_contacts = 0, mean_constraints = 0;
+  /// alignment: the largest withdrawal of the probe tip along the last insertion waypoint's axis,
+  /// measured from that waypoint [m] (negative: deeper than the waypoint).
+  double max_withdrawal = 0;
   int qp_iterations = 0, pivots = 0;
   std::map<std::string, int> solver_statuses;  ///< QPCC stop reasons counted over the frames
   std::vector<double> frame_ms;  ///< wall time per frame (timing only)

@@ -166,6 +166,7 @@ struct PlanningSpec {
   bool bed_search = true;             ///< search the bed height for unreached targets
   int bed_search_evaluations = 12;    ///< NLopt evaluations per target ≥ 1
   double rest_velocity_tol = 1e-3;    ///< "at rest": max |q̇_r| below this [rad/s] > 0
+  double max_withdrawal = 0.04;       ///< PlanSettings::max_withdrawal [m] >= 0
 };
 
 /// A whole scene.

@@ -28,3 +28,12 @@ add_test(NAME install.find_package_consumer
     -DGENERATOR=${CMAKE_GENERATOR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer_test.cmake)
 set_tests_properties(install.find_package_consumer PROPERTIES TIMEOUT 600)
+
+# Heap allocations per frame: replaces malloc for its whole process, so not with sanitizers.
+if(NOT HYPLAN_SANITIZE AND NOT HYPLAN_FUZZ)
+  add_executable(test_alloc alloc/test_frame_allocations.cpp)
+  target_link_libraries(test_alloc PRIVATE hyplan GTest::gtest_main)
+  target_compile_definitions(test_alloc PRIVATE HYPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_options(test_alloc PRIVATE -Wall -Wextra)
+  gtest_discover_tests(test_alloc DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()

@@ -10,6 +10,7 @@ const char* to_string(NumericStatus s) {
     case NumericStatus::max_iterations: return "max_iterations";
     case NumericStatus::diverged: return "diverged";
     case NumericStatus::invalid_input: return "invalid_input";
+    case NumericStatus::infeasible: return "infeasible";
   }
   return "unknown";
 }

@@ -58,20 +58,6 @@ bool advance(Vec3& p, Vec3& z, const Vec3& p_target, const Vec3& z_target, doubl
   return dn <= step && angle <= step_angle;
 }
 
-FrameSettings inverse_settings(const PlanModel& m, const PlanSettings& s) {
-  FrameSettings f;
-  f.h = s.h;
-  f.inverse = true;
-  f.quasi_static = s.quasi_static;
-  f.max_joint_step = s.max_joint_step;
-  f.q_lower = m.q_lower;
-  f.q_upper = m.q_upper;
-  f.force_max = s.force_max;
-  f.force_min = s.force_min;
-  f.epsilon = s.epsilon;
-  f.joint_motion_weight = s.joint_motion_weight;
-  return f;
-}
 
 void record(StepReport& r, const FrameReport& f, double ms) {
   r.frames += 1;
@@ -89,6 +75,21 @@ double max_joint_speed(const CoupledState& s) {
 }
 }  // namespace
 
+FrameSettings inverse_frame_settings(const PlanModel& m, const PlanSettings& s) {
+  FrameSettings f;
+  f.h = s.h;
+  f.inverse = true;
+  f.quasi_static = s.quasi_static;
+  f.max_joint_step = s.max_joint_step;
+  f.q_lower = m.q_lower;
+  f.q_upper = m.q_upper;
+  f.force_max = s.force_max;
+  f.force_min = s.force_min;
+  f.epsilon = s.epsilon;
+  f.joint_motion_weight = s.joint_motion_weight;
+  return f;
+}
+
 StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState& state,
                          FrameWorkspace& ws, const PlanOptions& o, bool observe) {
   StepReport r;
@@ -104,7 +105,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
   Vec3 gp = X0.translation(), gz = X0.linear().col(2);
   size_t wp = 0;
   bool at_last = false;
-  const FrameSettings fs = inverse_settings(m, s);
+  const FrameSettings fs = inverse_frame_settings(m, s);
   EffectorTask task;
   task.kind = EffectorTask::Kind::tip_pose;
   task.w_rot = s.w_rot;
@@ -150,7 +151,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
 StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, CoupledState& state,
                          FrameWorkspace& ws, const PlanOptions& o, bool observe) {
   StepReport r;
-  const FrameSettings fs = inverse_settings(m, s);
+  const FrameSettings fs = inverse_frame_settings(m, s);
   EffectorTask task;
   task.kind = EffectorTask::Kind::needle_line;
   task.target = &m.targets[target].map;

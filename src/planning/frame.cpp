@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
+#include <sstream>
 
 #include "hyplan/qp/active_set_qp.hpp"
 #include <cmath>
@@ -384,8 +385,11 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     rep.pivots = r.pivots;
     rep.goal_reached = r.goal_reached;
     if (!r.feasible) {
-      rep.status = {NumericStatus::invalid_input, "QPCC found no feasible point (" +
-                                                      rep.solver_status + ": " + r.cause + ")"};
+      std::ostringstream why;
+      why << "QPCC found no feasible point with the contact force cap sum(lambda_c) <= "
+          << set.force_max << " N and joint steps <= " << set.max_joint_step << " rad ("
+          << rep.solver_status << ": " << r.cause << ")";
+      rep.status = {NumericStatus::infeasible, why.str()};
       return rep;
     }
     lambda = r.lambda;

@@ -796,11 +796,13 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   p.alignment_frame_cap = m.integer("alignment_frame_cap", p.alignment_frame_cap, 1, " (frames)");
   p.epsilon = m.number("epsilon", p.epsilon, kNonNegative, "a number >= 0 (energy weight)");
   p.w_rot = m.number("w_rot", p.w_rot, kPositive, "a number > 0 m/rad");
-  p.force_max = m.number("force_max", p.force_max, kPositive, "a number > 0 N");
+  // 0 is legal: the probe may then not push on the patient at all (a frame that needs contact
+  // force ends with the QPCC's infeasible status, naming the cap)
+  p.force_max = m.number("force_max", p.force_max, kNonNegative, "a number >= 0 N");
   if (m.has("force_min")) {
     const double fmax = p.force_max;
     p.force_min = m.number(
-        "force_min", 0.0, [fmax](double v) { return v >= 0 && v < fmax; },
+        "force_min", 0.0, [fmax](double v) { return v >= 0 && (v < fmax || v == 0); },
         "a number in [0, force_max = " + num(fmax) + ") N");
   }
   p.bed_search = m.boolean("bed_search", p.bed_search);

@@ -14,6 +14,7 @@ enum class NumericStatus {
   max_iterations,    ///< the iteration cap was reached before convergence
   diverged,          ///< the iterates grew without bound
   invalid_input,     ///< inconsistent sizes or arguments
+  infeasible,        ///< the constraints admit no solution (QPCC: force cap, joint steps, contacts)
 };
 
 const char* to_string(NumericStatus s);

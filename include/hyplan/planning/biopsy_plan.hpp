@@ -156,6 +156,9 @@ struct PlanReport {
 PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& settings,
                            const PlanOptions& options = {});
 
+/// The settings of the plan's inverse frames (insertion and alignment).
+FrameSettings inverse_frame_settings(const PlanModel& m, const PlanSettings& s);
+
 /// Runs the insertion from the initial state (step 1).
 StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState& state,
                          FrameWorkspace& ws, const PlanOptions& o, bool observe);

@@ -1,4 +1,4 @@
-# expect: planning.force_max: expected a number > 0 N, got -1
+# expect: planning.force_max: expected a number >= 0 N, got -1
 # negative force cap
 format: 1
 time_step: 0.01

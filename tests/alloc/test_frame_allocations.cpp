@@ -1,0 +1,121 @@
+// Heap allocations per plan frame (issue "Performance": zero once the contact set is stable).
+// This executable replaces malloc/calloc/realloc/free/aligned allocation for the whole process
+// (glibc's __libc_* entry points underneath), so every allocation of hyplan, Eigen, CHOLMOD and
+// the C++ runtime is counted. It is built only without sanitizers (they own malloc).
+//
+// HYPLAN_ALLOC_TRACE=1 prints a backtrace of each allocation inside the measured frames (to find
+// them; symbolize with addr2line or run under gdb).
+#include <execinfo.h>
+#include <gtest/gtest.h>
+#include <malloc.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "hyplan/scene/scene_build.hpp"
+#include "hyplan/scene/scene_io.hpp"
+
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void __libc_free(void*);
+void* __libc_memalign(size_t, size_t);
+}
+
+namespace {
+std::atomic<long> g_allocs{0};
+std::atomic<bool> g_counting{false};
+thread_local bool t_in_trace = false;
+
+void note_alloc() {
+  if (!g_counting.load(std::memory_order_relaxed)) return;
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  static const bool trace = std::getenv("HYPLAN_ALLOC_TRACE") != nullptr;
+  if (trace && !t_in_trace) {
+    t_in_trace = true;
+    void* bt[24];
+    const int n = backtrace(bt, 24);
+    std::fprintf(stderr, "ALLOC");
+    for (int i = 1; i < n; ++i) std::fprintf(stderr, " %p", bt[i]);
+    std::fprintf(stderr, "\n");
+    backtrace_symbols_fd(bt + 1, n - 1, 2);
+    t_in_trace = false;
+  }
+}
+}  // namespace
+
+extern "C" {
+void* malloc(size_t n) {
+  note_alloc();
+  return __libc_malloc(n);
+}
+void* calloc(size_t a, size_t b) {
+  note_alloc();
+  return __libc_calloc(a, b);
+}
+void* realloc(void* p, size_t n) {
+  note_alloc();
+  return __libc_realloc(p, n);
+}
+void free(void* p) { __libc_free(p); }
+void* memalign(size_t al, size_t n) {
+  note_alloc();
+  return __libc_memalign(al, n);
+}
+void* aligned_alloc(size_t al, size_t n) {
+  note_alloc();
+  return __libc_memalign(al, n);
+}
+int posix_memalign(void** out, size_t al, size_t n) {
+  note_alloc();
+  *out = __libc_memalign(al, n);
+  return *out ? 0 : ENOMEM;
+}
+}
+
+using namespace hyplan;
+
+// After the default scene's insertion, the alignment frames on T1: count the allocations of every
+// frame whose contact set has the same size as the previous frame's.
+TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
+  const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+  const scene::SceneSpec sc = scene::load_scene(path);
+  const scene::SceneAssets assets = scene::load_scene_assets(sc);
+  const PlanSettings s = scene::plan_settings(sc);
+  const std::unique_ptr<PlanModel> m = scene::build_plan_model(sc, assets, 0.0);
+  CoupledState st = initial_coupled_state(m->sys);
+  FrameWorkspace ws = make_frame_workspace(m->sys);
+  const StepReport ins = run_insertion(*m, s, st, ws, {}, false);
+  ASSERT_EQ(ins.status, "converged");
+
+  const FrameSettings fs = inverse_frame_settings(*m, s);
+  EffectorTask task;
+  task.kind = EffectorTask::Kind::needle_line;
+  task.target = &m->targets[0].map;
+  task.preferred_depth = 0.5 * m->arm->params().probe.needle_max_depth;
+  int prev_contacts = -1, stable = 0;
+  long worst = 0, total = 0;
+  for (int frame = 0; frame < 30; ++frame) {
+    const long before = g_allocs.load();
+    g_counting = true;
+    const FrameReport f = step_frame(m->sys, st, fs, task, ws);
+    g_counting = false;
+    const long n = g_allocs.load() - before;
+    ASSERT_TRUE(f.status.ok()) << f.status.cause;
+    if (f.num_contacts == prev_contacts) {
+      ++stable;
+      total += n;
+      worst = std::max(worst, n);
+    }
+    std::printf("  frame %2d: %2d contacts, %ld allocations\n", frame, f.num_contacts, n);
+    prev_contacts = f.num_contacts;
+  }
+  ASSERT_GT(stable, 5);
+  std::printf("  stable-contact frames: %d, allocations per frame: mean %.1f, worst %ld\n", stable,
+              static_cast<double>(total) / stable, worst);
+  RecordProperty("worst_allocations_per_stable_frame", static_cast<int>(worst));
+  EXPECT_EQ(worst, 0) << "heap allocations in a frame with a stable contact set";
+}

@@ -30,7 +30,7 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
   HYPLAN_THROW_UNLESS(opts.max_per_sample >= 1,
                       "detect_contacts: max_per_sample: expected ≥ 1, got " << opts.max_per_sample);
   const double cos_side = std::cos(opts.side_angle);
-  std::vector<TriangleHit> hits;
+  thread_local std::vector<TriangleHit> hits;  // scratch kept between calls: no per-frame allocation
   for (int i = 0; i < samples.rows(); ++i) {
     const Vec3 x = samples.row(i).transpose();
     if (opts.max_per_sample > 1) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <utility>
 
 #include "hyplan/core/check.hpp"
 
@@ -42,7 +43,9 @@ void validate(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<RowType
 double residual_of(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<RowType>& types,
                    ConstRef<VecX> lambda, VecX& delta) {
   const Eigen::Index n = delta0.size();
-  delta = delta0 + W * lambda;
+  delta.resize(n);
+  delta.noalias() = W * lambda;  // no temporary for the product (this runs every sweep)
+  delta += delta0;
   const double s = std::max(1.0, n ? delta0.lpNorm<Eigen::Infinity>() : 0.0);
   double lmax = 1.0;
   for (Eigen::Index i = 0; i < n; ++i)
@@ -96,7 +99,7 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
       res.status = GsStatus::max_iterations;
       res.cause = "final residual above tolerance";
     }
-    return res;
+    return std::move(res);
   };
 
   // rows Gauss-Seidel cannot update: a certificate of infeasibility, or a zero diagonal
@@ -115,8 +118,7 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
                   num(delta0(i)) + ")";
       return done(GsStatus::infeasible);
     }
-    VecX dummy;
-    if (residual_of(W, delta0, types, res.lambda, dummy) <= settings.tolerance)
+    if (residual_of(W, delta0, types, res.lambda, res.delta) <= settings.tolerance)
       return done(GsStatus::converged);  // the start point already solves it
     res.cause = "W(" + std::to_string(i) + "," + std::to_string(i) + ") = " +
                 num(W(i, i)) + " <= 0: Gauss-Seidel cannot update this row";
@@ -126,7 +128,7 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
   const double scale = std::max(1.0, n ? delta0.lpNorm<Eigen::Infinity>() : 0.0);
   const double wmin = n ? W.diagonal().minCoeff() : 1.0;
   const double limit = settings.divergence_limit * scale / std::min(1.0, wmin);
-  VecX delta(n);
+  VecX& delta = res.delta;  // the sweeps' residual scratch; done() refills it at the end
   for (int it = 0; it < settings.max_iterations; ++it) {
     // one sweep: each row solved for its own λ_i with the others held, then projected
     for (Eigen::Index i = 0; i < n; ++i) {

@@ -13,8 +13,16 @@ using kinematics::ChainData;
 
 VecX ArmState::velocity() const {
   VecX u(qd_r.size() + 6 + v_n.size());
-  u << qd_r, xi_P, v_n;
+  velocity(u);
   return u;
+}
+
+void ArmState::velocity(Ref<VecX> u) const {
+  const Eigen::Index k = qd_r.size();
+  HYPLAN_DEMAND(u.size() == k + 6 + v_n.size());
+  u.head(k) = qd_r;
+  u.segment<6>(k) = xi_P;
+  u.tail(v_n.size()) = v_n;
 }
 
 void ArmState::set_velocity(ConstRef<VecX> u) {
@@ -329,16 +337,21 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   const Mat3 R_WB = X_WB.linear();
   ws.M_robot.setZero(k_, k_);
   ws.tau_robot_g.setZero(k_);
-  MatX J6;
   for (const LinkMass& lm : link_masses_) {
     const SE3 X_BL = kinematics::body_pose(ws.chain, lm.body);
     const Vec3 p_B = X_BL * lm.com_L;
-    kinematics::point_jacobian(params_.chain, ws.chain, lm.body, p_B, J6);
-    const MatX Jv = R_WB * J6.topRows<3>(), Jw = R_WB * J6.bottomRows<3>();
+    kinematics::point_jacobian(params_.chain, ws.chain, lm.body, p_B, ws.J6);
+    ws.Jv.resize(3, k_);
+    ws.Jw.resize(3, k_);
+    ws.IJw.resize(3, k_);
+    ws.Jv.noalias() = R_WB * ws.J6.topRows<3>();
+    ws.Jw.noalias() = R_WB * ws.J6.bottomRows<3>();
     const Mat3 R_WL = R_WB * X_BL.linear();
-    ws.M_robot.noalias() += lm.mass * Jv.transpose() * Jv;
-    ws.M_robot.noalias() += Jw.transpose() * (R_WL * lm.inertia_L * R_WL.transpose()) * Jw;
-    ws.tau_robot_g.noalias() += Jv.transpose() * (lm.mass * params_.gravity);
+    const Mat3 I_W = R_WL * lm.inertia_L * R_WL.transpose();
+    ws.IJw.noalias() = I_W * ws.Jw;
+    ws.M_robot.noalias() += lm.mass * ws.Jv.transpose() * ws.Jv;
+    ws.M_robot.noalias() += ws.Jw.transpose() * ws.IJw;
+    ws.tau_robot_g.noalias() += ws.Jv.transpose() * (lm.mass * params_.gravity);
   }
   // probe: spatial inertia in world axes, gravity wrench and gyroscopic bias at P's origin
   const Mat3 R = s.q_WP.toRotationMatrix();
@@ -366,7 +379,8 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   const double* kq = ws.K_q.valuePtr();
   double* av = ws.A.valuePtr();
   for (Eigen::Index e = 0; e < ws.A.nonZeros(); ++e) av[e] = c1 * mq[e] + c2 * kq[e];
-  ws.u = s.velocity();
+  ws.u.resize(k_ + 6 + s.v_n.size());
+  s.velocity(ws.u);
   ws.y_x = ws.forces.f + f_gravity_x_;
   ws.tau.noalias() = ws.J.transpose() * ws.y_x;
   ws.tau.head(k_) += ws.tau_robot_g;

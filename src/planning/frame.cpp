@@ -23,12 +23,11 @@ double ms_since(Clock::time_point t0) {
 
 
 // World positions of the probe's capsule samples.
-MatX3 probe_samples_W(const CoupledSystem& sys, const ArmState& s) {
+void probe_samples_W(const CoupledSystem& sys, const ArmState& s, MatX3& out) {
   const SE3 X = s.X_WP();
-  MatX3 out(sys.probe_samples_P.rows(), 3);
+  out.resize(sys.probe_samples_P.rows(), 3);
   for (Eigen::Index i = 0; i < out.rows(); ++i)
     out.row(i) = (X * Vec3(sys.probe_samples_P.row(i).transpose())).transpose();
-  return out;
 }
 
 // The direct-mode MCP (eq. 11): k equality rows (actuators) and Signorini rows (contacts). The
@@ -175,7 +174,8 @@ void effector_rows(const CoupledSystem& sys, const CoupledState& s, const Effect
     const Vec3 d = R * pr.needle_dir_P;
     const Vec3 a_o = R * pr.needle_origin_P;
     const Vec3 o = p_P + a_o;
-    const Vec3 t = task.target->apply(s.tissue.p);
+    Vec3 t;
+    t.noalias() = task.target->jacobian() * s.tissue.p;
     const Vec3 r = t - o;
     const double sd = d.dot(r);
     const Mat3 P = Mat3::Identity() - d * d.transpose();
@@ -185,16 +185,20 @@ void effector_rows(const CoupledSystem& sys, const CoupledState& s, const Effect
     Hq.setZero(rows, nq);
     Hq.block<3, 3>(0, k0) = -P;
     Hq.block<3, 3>(0, k0 + 3) = P * skew(a_o) + sd * skew(d) - d * d.cross(r).transpose();
-    const MatX Bt = MatX(task.target->jacobian());
+    // Hp = [P B; w dᵀ B] from the sparse B (3 × np) without a dense copy
+    const SpMat& B = task.target->jacobian();
     Hp.setZero(rows, np);
-    Hp.topRows(3) = P * Bt;
+    for (int col = 0; col < B.outerSize(); ++col)
+      for (SpMat::InnerIterator it(B, col); it; ++it) {
+        Hp.block<3, 1>(0, col) += P.col(it.row()) * it.value();
+        if (rows == 4) Hp(3, col) += task.depth_weight * d(it.row()) * it.value();
+      }
     if (rows == 4) {
       // ds = (ω×d)·r + dᵀ(dt − v − ω×a_o)
       const double w = task.depth_weight;
       delta(3) = w * (sd - task.preferred_depth);
       Hq.block<1, 3>(3, k0) = -w * d.transpose();
       Hq.block<1, 3>(3, k0 + 3) = w * (d.cross(r) + d.cross(a_o)).transpose();
-      Hp.row(3) = w * d.transpose() * Bt;
     }
   } else {
     delta.resize(0);
@@ -231,22 +235,29 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
   if (!rep.status.ok()) return rep;
   t0 = Clock::now();
-  ws.du_free = ws.arm.chol.solve(ws.arm.b);
-  ws.dv_free = ws.tissue.chol.solve(ws.tissue.b);
+  ws.du_free.resize(nq);
+  ws.dv_free.resize(np);
+  ws.arm.chol.solve(ws.arm.b, ws.du_free);
+  ws.tissue.chol.solve(ws.tissue.b, ws.dv_free);
   rep.t_free_ms = ms_since(t0);
 
   // 3. collision
   t0 = Clock::now();
   ws.contacts.clear();
   if (sys.wall) {
-    const MatX3 V = as_rows3(sys.wall->map.apply(s.tissue.p));
+    ws.wall_x.resize(sys.wall->map.jacobian().rows());
+    ws.wall_x.noalias() = sys.wall->map.jacobian() * s.tissue.p;
+    const Eigen::Index nv = ws.wall_x.size() / 3;
+    ws.wall_V.resize(nv, 3);
+    for (Eigen::Index v = 0; v < nv; ++v) ws.wall_V.row(v) = ws.wall_x.segment<3>(3 * v).transpose();
     if (!ws.bvh_built) {
-      ws.bvh.build(V, sys.wall->faces);
+      ws.bvh.build(ws.wall_V, sys.wall->faces);
       ws.bvh_built = true;
     } else {
-      ws.bvh.refit(V);
+      ws.bvh.refit(ws.wall_V);
     }
-    detect_contacts(ws.bvh, probe_samples_W(sys, s.arm), sys.probe_radius, sys.contact, ws.contacts);
+    probe_samples_W(sys, s.arm, ws.samples_W);
+    detect_contacts(ws.bvh, ws.samples_W, sys.probe_radius, sys.contact, ws.contacts);
   }
   rep.t_collision_ms = ms_since(t0);
   const int c = static_cast<int>(ws.contacts.size());
@@ -254,8 +265,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
 
   // 4. rows [actuators, contacts, effectors]
   t0 = Clock::now();
-  VecX de;
-  MatX Heq, Hep;
+  VecX& de = ws.de;
+  MatX &Heq = ws.Heq, &Hep = ws.Hep;
   effector_rows(sys, s, task, de, Heq, Hep);
   const int e = static_cast<int>(de.size());
   rep.num_effector_rows = e;
@@ -296,17 +307,30 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   // 5. compliance and free-motion violations (DESIGN.md §2b)
   side_compliance(ws.arm.chol, ws.Hq, ws.cq);
   side_compliance(ws.tissue.chol, ws.Hp, ws.cp);
-  ws.W.noalias() = (h * h) * (ws.cq.Wside + ws.cp.Wside);
-  ws.W = 0.5 * (ws.W + ws.W.transpose()).eval();
-  const VecX u = s.arm.velocity();
-  ws.delta0 = ws.delta_begin + h * (ws.Hq * (u + ws.du_free) + ws.Hp * (s.tissue.v + ws.dv_free));
+  ws.W = ws.cq.Wside;
+  ws.W += ws.cp.Wside;
+  ws.W *= h * h;
+  for (int i = 0; i < m; ++i)  // symmetrize in place (no transposed temporary)
+    for (int j = i + 1; j < m; ++j) ws.W(i, j) = ws.W(j, i) = 0.5 * (ws.W(i, j) + ws.W(j, i));
+  VecX& u = ws.u;
+  u.resize(nq);
+  s.arm.velocity(u);
+  ws.tmp_q = u + ws.du_free;
+  ws.tmp_p = s.tissue.v + ws.dv_free;
+  ws.delta0.resize(m);
+  ws.delta0.noalias() = ws.Hq * ws.tmp_q;
+  ws.delta0.noalias() += ws.Hp * ws.tmp_p;
+  ws.delta0 *= h;
+  ws.delta0 += ws.delta_begin;
   rep.t_w_ms = ms_since(t0);
 
   // 6. multipliers λ = [λ_a, λ_c]
   t0 = Clock::now();
   const int nl = k + c;
-  VecX lambda = VecX::Zero(nl);
-  VecX lc_prev(c);
+  VecX& lambda = ws.lambda;
+  lambda.setZero(nl);
+  VecX& lc_prev = ws.lc_prev;
+  lc_prev.resize(c);
   for (int j = 0; j < c; ++j) {
     // warm start: the previous force of the same sample on the same side of the wall
     lc_prev(j) = 0;
@@ -331,38 +355,41 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     }
     lambda = mcp.lambda;
   } else {
-    qp::QpccProblem pb;
+    qp::QpccProblem& pb = ws.qpcc;
     pb.W_e = ws.W.block(nl, 0, e, nl);
     pb.W_a = ws.W.block(0, 0, k, nl);
     pb.W_c = ws.W.block(k, 0, c, nl);
     pb.delta0_e = ws.delta0.tail(e);
     pb.delta0_a = ws.delta0.head(k);
     pb.delta0_c = ws.delta0.segment(k, c);
-    const VecX qlo = set.q_lower.size() == k ? set.q_lower : arm.params().chain.lower_limits();
-    const VecX qhi = set.q_upper.size() == k ? set.q_upper : arm.params().chain.upper_limits();
+    const VecX& qlo = set.q_lower.size() == k ? set.q_lower : (ws.qlo = arm.params().chain.lower_limits());
+    const VecX& qhi = set.q_upper.size() == k ? set.q_upper : (ws.qhi = arm.params().chain.upper_limits());
     pb.delta_a_lo = (s.arm.q_r.array() - set.max_joint_step).max(qlo.array());
     pb.delta_a_hi = (s.arm.q_r.array() + set.max_joint_step).min(qhi.array());
     pb.energy_scale_rows = eerr;  // DESIGN §2b scale from the task rows only
     if (set.joint_motion_weight > 0) {
       // secondary objective rows w (δ_a − q_r), δ_a = W_a λ + δ⁰_a
       const double w = set.joint_motion_weight;
-      MatX We(e + k, nl);
-      We << pb.W_e, w * pb.W_a;
-      VecX de0(e + k);
-      de0 << pb.delta0_e, w * (pb.delta0_a - s.arm.q_r);
-      pb.W_e = We;
-      pb.delta0_e = de0;
+      pb.W_e.resize(e + k, nl);
+      pb.W_e.topRows(e) = ws.W.block(nl, 0, e, nl);
+      pb.W_e.bottomRows(k) = w * pb.W_a;
+      pb.delta0_e.resize(e + k);
+      pb.delta0_e.head(e) = ws.delta0.tail(e);
+      pb.delta0_e.tail(k) = w * (pb.delta0_a - s.arm.q_r);
     }
     pb.F_max = set.force_max;
     pb.F_min = set.force_min;
     pb.epsilon = set.epsilon;
     // initial contact guess: Gauss-Seidel on the contacts with the previous λ_a held
-    VecX guess = VecX::Zero(c);
+    VecX& guess = ws.gs_guess;
+    guess.setZero(c);
     if (c > 0) {
-      const VecX d0c = pb.delta0_c + ws.W.block(k, 0, c, k) * s.lambda_a;
-      std::vector<constraint::RowType> types(c, constraint::RowType::signorini);
-      const constraint::GsResult gs =
-          constraint::solve_gauss_seidel(ws.W.block(k, k, c, c), d0c, types, set.gs, lc_prev);
+      ws.tmp_q.resize(c);  // reused: δ⁰_c with the previous λ_a held
+      ws.tmp_q.noalias() = ws.W.block(k, 0, c, k) * s.lambda_a;
+      ws.tmp_q += pb.delta0_c;
+      ws.types.assign(c, constraint::RowType::signorini);
+      const constraint::GsResult gs = constraint::solve_gauss_seidel(
+          ws.W.block(k, k, c, c), ws.tmp_q, ws.types, set.gs, lc_prev);
       guess = gs.lambda;
     }
     qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);
@@ -407,13 +434,16 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   ws.corr_p.resize(np);
   ws.arm.chol.solve(ws.rhs_q, ws.corr_q);
   ws.tissue.chol.solve(ws.rhs_p, ws.corr_p);
-  const VecX du = ws.du_free + h * ws.corr_q;
-  const VecX dv = ws.dv_free + h * ws.corr_p;
+  VecX& du = ws.du;
+  VecX& dv = ws.dv;
+  du = ws.du_free + h * ws.corr_q;
+  dv = ws.dv_free + h * ws.corr_p;
   if (!du.allFinite() || !dv.allFinite()) {
     rep.status = {NumericStatus::not_finite, "corrective motion is not finite"};
     return rep;
   }
-  s.arm.set_velocity(u + du);
+  u += du;
+  s.arm.set_velocity(u);
   arm.integrate_positions(s.arm, h);
   s.tissue.v += dv;
   s.tissue.p += h * s.tissue.v;

@@ -21,7 +21,6 @@ const char* to_string(QpStatus s) {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 bool all_finite(const MatX& M) { return M.allFinite(); }
 

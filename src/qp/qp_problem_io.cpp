@@ -12,7 +12,6 @@ namespace hyplan::qp {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 using nlohmann::json;
 
 const json& field(const json& j, const char* key, const std::string& file) {

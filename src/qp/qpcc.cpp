@@ -24,7 +24,6 @@ const char* to_string(QpccStop s) {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 double inf_norm(const MatX& M) {
   return M.size() ? M.cwiseAbs().rowwise().sum().maxCoeff() : 0.0;

@@ -18,7 +18,6 @@ using namespace hyplan::qp;
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 const std::string kQpDir = std::string(HYPLAN_TEST_DATA_DIR) + "/reference/qp/";
 
 std::vector<std::string> problem_names() {

@@ -15,7 +15,6 @@ using namespace hyplan::qp;
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // W = H A⁻¹ Hᵀ with a random sparse H (rows: contacts, actuators, effectors) and an SPD A, as
 // the compliance of DESIGN §2b; λ columns are the actuator and contact rows.

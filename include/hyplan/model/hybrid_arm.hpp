@@ -75,6 +75,7 @@ struct ArmState {
 
   /// The velocity vector u = [q̇_r; ξ_P; v_n].
   VecX velocity() const;
+  void velocity(Ref<VecX> u) const;  ///< the same into u (sized k + 6 + 3n), no allocation
   void set_velocity(ConstRef<VecX> u);
   SE3 X_WP() const;
 };
@@ -98,6 +99,7 @@ struct ArmWorkspace {
   SpMat M_q;         ///< total projected mass
   MatX X_BB, T_B, Q_BB;  ///< dense layer-layer block of a node-space matrix and its projection
   VecX u, tau, y_x, z_x;  ///< velocity, generalized force, node-space scratch
+  MatX J6, Jv, Jw, IJw;  ///< link point Jacobian scratch (6×k, 3×k, 3×k, 3×k)
   MatX M_robot;      ///< k×k joint-space mass of the links
   VecX tau_robot_g;  ///< k gravity torques of the links
   Mat6 M_probe;      ///< probe spatial inertia about P's origin (world axes)

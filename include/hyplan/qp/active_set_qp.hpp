@@ -38,6 +38,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -45,6 +46,9 @@
 #include "hyplan/core/types.hpp"
 
 namespace hyplan::qp {
+
+/// +∞, the "no bound" value of bounds and constraint limits.
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 enum class QpStatus { optimal, infeasible, unbounded, max_iterations };
 const char* to_string(QpStatus s);

@@ -1,5 +1,6 @@
 #include "hyplan/fem/corotational_hex.hpp"
 
+#include <limits>
 #include <Eigen/Dense>
 #include <Eigen/SVD>
 #include <cmath>
@@ -39,7 +40,25 @@ Mat3 gram_schmidt_frame(const Mat3& E) {
   return R;
 }
 
+// The rotation of the polar decomposition F = R S. For det F > 0 (every element that is not
+// inverted) by Higham's scaled Newton iteration R ← ½(ζR + ζ⁻¹R⁻ᵀ), which converges quadratically
+// to the polar factor and is backward stable (N. J. Higham, "Computing the polar decomposition with
+// applications", SIAM J. Sci. Stat. Comput. 7, 1986); a few 3×3 inverses instead of a Jacobi SVD.
+// Inverted, degenerate or slowly converging cases take the SVD, which also fixes the sign.
 Mat3 polar_rotation(const Mat3& F) {
+  const double det = F.determinant();
+  const double fn = F.norm();
+  if (det > 1e-6 * fn * fn * fn) {
+    Mat3 R = F;
+    for (int it = 0; it < 20; ++it) {
+      const Mat3 Rinv = R.inverse();
+      const double zeta = it < 6 ? std::sqrt(std::sqrt(Rinv.squaredNorm() / R.squaredNorm())) : 1.0;
+      const Mat3 Rn = 0.5 * (zeta * R + Rinv.transpose() / zeta);
+      const double change = (Rn - R).lpNorm<Eigen::Infinity>();
+      R = Rn;
+      if (change <= 4 * std::numeric_limits<double>::epsilon()) return R;
+    }
+  }
   Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 U = svd.matrixU();
   const Mat3 V = svd.matrixV();

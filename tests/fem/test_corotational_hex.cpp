@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <random>
 
 #include "hyplan/core/check.hpp"
@@ -170,4 +171,45 @@ TEST(CorotationalHex, InvertedAndDegenerateElementsAreRejected) {
   Matrix83d flat_hex = X;
   flat_hex.col(2).setZero();
   EXPECT_THROW(hex_rest_data(flat_hex, kMat), InputError);
+}
+
+// The polar rotation (scaled Newton for det F > 0, SVD otherwise) against the polar factor
+// U Vᵀ of an SVD computed here: affine deformations x = F X of a random element give exactly
+// E E₀⁻¹ = F, so hex_rotation must return polar(F). Checked for stretched, sheared, nearly
+// singular and inverted F; every result is a proper rotation and, when det F > 0, RᵀF is the
+// symmetric positive definite factor.
+TEST(CorotationalHex, PolarRotationIsThePolarFactor) {
+  std::mt19937 g(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Material mat;
+  mat.young_modulus = 1e5;
+  mat.poisson_ratio = 0.3;
+  mat.density = 1000;
+  const Matrix83d X = random_hex(g);
+  const HexRestData rest = hex_rest_data(X, mat);
+  double worst = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    Mat3 F;
+    const int kind = trial % 4;
+    const Mat3 Q = so3_exp(Vec3(3.0 * u(g), 3.0 * u(g), 3.0 * u(g)));
+    if (kind == 0) F = Q * (Mat3::Identity() + 0.05 * Mat3::NullaryExpr([&] { return u(g); }));
+    if (kind == 1) F = Q * Vec3(1.5 + u(g), 1.0 + 0.5 * u(g), 0.6 + 0.3 * u(g)).asDiagonal();
+    if (kind == 2) F = Q * Vec3(1.0, 1.0, 1e-4 * (1.5 + u(g))).asDiagonal();  // nearly flat
+    if (kind == 3) F = Q * Vec3(1.0, 1.0 + 0.2 * u(g), -0.5).asDiagonal();     // inverted
+    Matrix83d x;
+    for (int a = 0; a < 8; ++a) x.row(a) = (F * X.row(a).transpose()).transpose();
+    const Mat3 R = hex_rotation(rest, x, RotationMethod::polar);
+    EXPECT_LT((R.transpose() * R - Mat3::Identity()).norm(), 1e-13) << trial;
+    EXPECT_NEAR(R.determinant(), 1.0, 1e-13) << trial;
+    if (F.determinant() <= 0) continue;
+    Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Mat3 R_svd = svd.matrixU() * svd.matrixV().transpose();
+    worst = std::max(worst, (R - R_svd).lpNorm<Eigen::Infinity>());
+    EXPECT_LT((R - R_svd).lpNorm<Eigen::Infinity>(), 1e-9 / (kind == 2 ? 1.0 : 1e3)) << trial;
+    const Mat3 S = R.transpose() * F;
+    EXPECT_LT((S - S.transpose()).norm(), 1e-12 * S.norm()) << trial;
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (S + S.transpose())).eigenvalues().minCoeff(), 0)
+        << trial;
+  }
+  RecordProperty("worst_polar_difference", std::to_string(worst));
 }

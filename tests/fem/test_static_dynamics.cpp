@@ -173,11 +173,15 @@ TEST(Dynamics, RayleighDampedEnergyDecreasesMonotonically) {
   for (int i = 0; i < m.num_nodes(); ++i) s.v(i, 1) = 0.1 * mesh.nodes(i, 2) / 0.06;
   for (int n : mesh.node_set("first_layer")) s.v.row(n).setZero();
   double prev = kinetic_energy(m, flat(s.v)) + elastic_energy(m, s.x);
+  const double E_start = prev;
   const VecX zero = VecX::Zero(m.num_dofs());
   for (int k = 0; k < 200; ++k) {
     ASSERT_TRUE(st.step(s, 0.01, zero).ok());
     const double E = kinetic_energy(m, flat(s.v)) + elastic_energy(m, s.x);
-    EXPECT_LE(E, prev * (1 + 1e-9)) << "step " << k;
+    // monotone down to the round-off floor: node positions carry ~1e-18 m of rounding, i.e.
+    // strains ~1e-16 and energies ~1e-31 J against E_start ~2e-4 J (reached after ~40 steps)
+    EXPECT_LE(E, prev * (1 + 1e-9) + 1e-20 * E_start) << "step " << k;
     prev = E;
   }
+  EXPECT_LT(prev, 1e-12 * E_start);  // and it does decay
 }

@@ -250,6 +250,17 @@ NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& st
 }
 
 namespace {
+// An insertion that ended at its frame cap never put the probe at the last waypoint: the targets
+// are unreachable at that bed height without an alignment (which would start outside the rectum).
+std::string insertion_shortfall(const StepReport& ins) {
+  if (ins.status == "converged") return {};
+  std::ostringstream o;
+  o << "the insertion did not reach the last waypoint (" << ins.status << " after " << ins.frames
+    << " frames, tip " << ins.final_error * 1e3 << " mm and " << ins.final_angle_error
+    << " rad from it)";
+  return o.str();
+}
+
 // After the shot: reached when the needle hits, unreachable otherwise; a probe withdrawn from
 // the rectum while aligning is unreachable whatever the needle does (it would start outside).
 void set_needle_status(TargetReport& t) {
@@ -272,6 +283,11 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
   if (t.insertion.status == "failed" || t.insertion.status == "interrupted") {
     t.status = t.insertion.status == "failed" ? "failed" : "interrupted";
     t.cause = t.insertion.cause;
+    return t;
+  }
+  if (const std::string why = insertion_shortfall(t.insertion); !why.empty()) {
+    t.status = "unreachable";
+    t.cause = why;
     return t;
   }
   t.alignment = run_alignment(*m, s, target, st, ws, o, false);
@@ -323,26 +339,36 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
       continue;
     }
     if (o.progress) o.progress("step 2-3: target " + t.name);
-    CoupledState st = st0;
-    FrameWorkspace tws = make_frame_workspace(m->sys);
-    t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
-    t.alignment_error = t.alignment.final_error;
-    if (t.alignment.status == "interrupted") {
-      rep.complete = false;
-      break;
-    }
-    if (t.alignment.status == "failed") {
+    const std::string short_insertion = insertion_shortfall(rep.insertion);
+    if (!short_insertion.empty()) {
+      t.status = "unreachable";
+      t.cause = short_insertion;
+    } else {
+      CoupledState st = st0;
+      FrameWorkspace tws = make_frame_workspace(m->sys);
+      t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
+      t.alignment_error = t.alignment.final_error;
+      if (t.alignment.status == "interrupted") {
+        rep.complete = false;
+        break;
+      }
+      if (t.alignment.status == "failed") {
       t.status = "failed";
       t.cause = t.alignment.cause;
-    } else {
-      t.needle = shoot_needle(*m, static_cast<int>(ti), st);
-      t.joint_angles = st.arm.q_r;
-      set_needle_status(t);
-      t.final_state = st;
+      } else {
+        t.needle = shoot_needle(*m, static_cast<int>(ti), st);
+        t.joint_angles = st.arm.q_r;
+        set_needle_status(t);
+        t.final_state = st;
+      }
     }
     // bed-height search for a target missed at the nominal height (GN_DIRECT_L: deterministic)
     if (t.status == "unreachable" && s.bed_search && s.bed_height_max > s.bed_height_min) {
-      if (o.progress) o.progress("  " + t.name + " missed (miss " + std::to_string(t.needle.miss_distance * 1e3) + " mm): searching the bed height");
+      if (o.progress)
+        o.progress("  " + t.name + " unreachable at the nominal height (" +
+                   (t.cause.empty() ? "needle miss " + std::to_string(t.needle.miss_distance * 1e3) + " mm"
+                                    : t.cause) +
+                   "): searching the bed height");
       std::map<double, TargetReport> cache;
       cache[s.bed_height] = t;
       std::optional<double> best_hit;
@@ -370,7 +396,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
           it = c.cache->emplace(bed, plan_target_at(*c.factory, *c.s, c.target, bed, *c.o)).first;
         const TargetReport& r = it->second;
         const double val = (r.status == "failed" || r.status == "interrupted" ||
-                            r.alignment.status == "withdrawn")
+                            r.alignment.status == "withdrawn" || r.insertion.status != "converged")
                                ? 1.0
                                : r.alignment_error + r.needle.miss_distance * (r.needle.hit ? 0.0 : 1.0) +
                                      1e-3 * std::abs(bed - c.s->bed_height);

@@ -250,8 +250,10 @@ NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& st
 }
 
 namespace {
-// An insertion that ended at its frame cap never put the probe at the last waypoint: the targets
-// are unreachable at that bed height without an alignment (which would start outside the rectum).
+// An insertion that ended at its frame cap did not settle at the last waypoint within the
+// tolerances. The alignment still runs (a soft cylinder may end 1.2° off the axis and reach every
+// target); an insertion that stopped short is caught by the withdrawal rule at the alignment's
+// first frame, and the target's cause then names the insertion too.
 std::string insertion_shortfall(const StepReport& ins) {
   if (ins.status == "converged") return {};
   std::ostringstream o;
@@ -264,12 +266,14 @@ std::string insertion_shortfall(const StepReport& ins) {
 // After the shot: reached when the needle hits, unreachable otherwise; a probe withdrawn from
 // the rectum while aligning is unreachable whatever the needle does (it would start outside).
 void set_needle_status(TargetReport& t) {
+  const std::string ins = insertion_shortfall(t.insertion);
   if (t.alignment.status == "withdrawn") {
     t.status = "unreachable";
-    t.cause = t.alignment.cause;
+    t.cause = ins.empty() ? t.alignment.cause : ins + "; then " + t.alignment.cause;
     return;
   }
   t.status = t.needle.hit ? "reached" : "unreachable";
+  if (!t.needle.hit && !ins.empty()) t.cause = ins;
 }
 
 // Insertion + alignment + shot of one target at one bed height (fresh model, deterministic).
@@ -283,11 +287,6 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
   if (t.insertion.status == "failed" || t.insertion.status == "interrupted") {
     t.status = t.insertion.status == "failed" ? "failed" : "interrupted";
     t.cause = t.insertion.cause;
-    return t;
-  }
-  if (const std::string why = insertion_shortfall(t.insertion); !why.empty()) {
-    t.status = "unreachable";
-    t.cause = why;
     return t;
   }
   t.alignment = run_alignment(*m, s, target, st, ws, o, false);
@@ -339,11 +338,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
       continue;
     }
     if (o.progress) o.progress("step 2-3: target " + t.name);
-    const std::string short_insertion = insertion_shortfall(rep.insertion);
-    if (!short_insertion.empty()) {
-      t.status = "unreachable";
-      t.cause = short_insertion;
-    } else {
+    {
       CoupledState st = st0;
       FrameWorkspace tws = make_frame_workspace(m->sys);
       t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
@@ -396,7 +391,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
           it = c.cache->emplace(bed, plan_target_at(*c.factory, *c.s, c.target, bed, *c.o)).first;
         const TargetReport& r = it->second;
         const double val = (r.status == "failed" || r.status == "interrupted" ||
-                            r.alignment.status == "withdrawn" || r.insertion.status != "converged")
+                            r.alignment.status == "withdrawn")
                                ? 1.0
                                : r.alignment_error + r.needle.miss_distance * (r.needle.hit ? 0.0 : 1.0) +
                                      1e-3 * std::abs(bed - c.s->bed_height);

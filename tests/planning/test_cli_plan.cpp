@@ -130,7 +130,10 @@ TEST(CliPlan, SigintWritesAnIncompleteReport) {
   ASSERT_GE(pid, 0);
   if (pid == 0) {
     const std::string o = out.string();
+    // an alignment tolerance no frame meets keeps every target at its 400-frame cap: the plan runs
+    // far longer (~10 s) than the 2.5 s before the signal, on any machine
     execl(kCli.c_str(), kCli.c_str(), "plan", kScene.c_str(), "--out", o.c_str(), "--no-vtk", "--quiet",
+          "--set", "planning.alignment_tolerance=1e-12", "--set", "planning.bed_search=false",
           static_cast<char*>(nullptr));
     _exit(127);
   }

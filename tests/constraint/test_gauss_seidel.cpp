@@ -10,9 +10,12 @@
 #include "hyplan/constraint/gauss_seidel.hpp"
 #include "hyplan/constraint/lcp_io.hpp"
 #include "hyplan/core/check.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 using namespace hyplan::constraint;
+
+using namespace hyplan::test;
 
 namespace {
 
@@ -175,16 +178,6 @@ TEST(GaussSeidel, BadInputThrows) {
 }
 
 namespace {
-int run(const std::string& cmd, std::string& out) {
-  out.clear();
-  FILE* f = popen(cmd.c_str(), "r");
-  if (!f) return -1;
-  char buf[4096];
-  size_t k;
-  while ((k = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, k);
-  const int st = pclose(f);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
 }  // namespace
 
 TEST(VerifyLcpCli, PrintsJsonAndExitCodes) {

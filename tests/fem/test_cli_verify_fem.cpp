@@ -8,20 +8,12 @@
 #include <string>
 
 #include "test_fem_util.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 using namespace hyplan::test;
 
 namespace {
-int run(const std::string& cmd, std::string& out) {
-  FILE* p = popen(cmd.c_str(), "r");
-  out.clear();
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int rc = pclose(p);
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
 }  // namespace
 
 TEST(CliVerifyFem, PrintsTheCalculixDisplacements) {

@@ -21,17 +21,14 @@
 #include "hyplan/qp/qp_problem_io.hpp"
 #include "hyplan/scene/markups.hpp"
 #include "hyplan/scene/scene_io.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 
+using namespace hyplan::test;
+
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 fs::path write_temp(const std::string& bytes, const std::string& ext) {
   const auto path =

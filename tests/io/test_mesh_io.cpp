@@ -9,26 +9,18 @@
 #include "collision/mesh_fixtures.hpp"
 #include "hyplan/core/check.hpp"
 #include "hyplan/io/triangle_mesh.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 using namespace hyplan;
+
+using namespace hyplan::test;
 
 namespace {
 
 // a few float32 ulps at coordinates ≤ 0.15 m (2^-23 · 0.15 ≈ 1.8e-8 m)
 constexpr double kFloatTol = 1e-7;
 
-fs::path tmp_dir() {
-  static const struct Scratch {
-    fs::path dir = fs::temp_directory_path() / ("hyplan_test_io_" + std::to_string(::getpid()));
-    Scratch() { fs::create_directories(dir); }
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } scratch;
-  return scratch.dir;
-}
 
 // the float32 image of the mesh: what any assimp round trip can give back at best
 TriangleMesh as_float(TriangleMesh m) {
@@ -114,7 +106,7 @@ TEST(MeshCheck, FlippedFaceAndNonManifoldEdge) {
 }
 
 TEST(MeshIo, RoundTripsStlObjPly) {
-  const fs::path d = tmp_dir();
+  const fs::path d = scratch_dir("io");
   for (const TriangleMesh& m : {test::icosphere(0.04, 2), test::torus(0.1, 0.02, 20, 10)}) {
     const TriangleMesh ref = as_float(m);
     for (const char* ext : {".stl", ".obj", ".ply", ".glb", ".gltf"}) {
@@ -140,7 +132,7 @@ TEST(MeshIo, RoundTripsStlObjPly) {
 }
 
 TEST(MeshIo, StlAndObjLoadsAreIdenticalAfterWelding) {
-  const fs::path d = tmp_dir();
+  const fs::path d = scratch_dir("io");
   const TriangleMesh m = test::tube(0.02, 0.15, 24, 12);
   write_triangle_mesh(d / "tube.stl", m);
   write_triangle_mesh_ascii_stl(d / "tube_ascii.stl", m);
@@ -160,7 +152,7 @@ TEST(MeshIo, StlAndObjLoadsAreIdenticalAfterWelding) {
 }
 
 TEST(MeshIo, HandWrittenAsciiStlWithTwoFacets) {
-  const fs::path p = tmp_dir() / "quad.stl";
+  const fs::path p = scratch_dir("io") / "quad.stl";
   write_text(p,
              "solid quad\n"
              "facet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 0 0\n vertex 1 1 0\n"
@@ -177,7 +169,7 @@ TEST(MeshIo, HandWrittenAsciiStlWithTwoFacets) {
 }
 
 TEST(MeshIo, ObjQuadsAreTriangulated) {
-  const fs::path p = tmp_dir() / "quad.obj";
+  const fs::path p = scratch_dir("io") / "quad.obj";
   write_text(p, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
   const TriangleMesh m = read_triangle_mesh(p);
   EXPECT_EQ(m.F.rows(), 2);
@@ -185,7 +177,7 @@ TEST(MeshIo, ObjQuadsAreTriangulated) {
 }
 
 TEST(MeshIo, ErrorsNameTheFile) {
-  const fs::path d = tmp_dir();
+  const fs::path d = scratch_dir("io");
   std::string e = error_of(d / "does_not_exist.stl");
   EXPECT_NE(e.find("does_not_exist.stl"), std::string::npos) << e;
   EXPECT_NE(e.find("not found"), std::string::npos) << e;
@@ -222,7 +214,7 @@ TEST(MeshIo, ErrorsNameTheFile) {
 
 TEST(MeshIo, ReadsBinaryPly) {
   // little-endian binary PLY, float vertices, uchar/int face lists (a tetrahedron)
-  const fs::path p = tmp_dir() / "tet.ply";
+  const fs::path p = scratch_dir("io") / "tet.ply";
   const float v[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
   const int f[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
   {

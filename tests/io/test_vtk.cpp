@@ -13,30 +13,16 @@
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/io/vtk.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 using namespace hyplan;
 
+using namespace hyplan::test;
+
 namespace {
 
-fs::path tmp_dir() {
-  static const struct Scratch {
-    fs::path dir = fs::temp_directory_path() / ("hyplan_test_vtk_" + std::to_string(::getpid()));
-    Scratch() { fs::create_directories(dir); }
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } scratch;
-  return scratch.dir;
-}
 
-std::string slurp(const fs::path& p) {
-  std::ifstream is(p);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
 
 // the numbers inside <DataArray ... Name="name" ...> ... </DataArray>
 std::vector<double> data_array(const std::string& xml, const std::string& name) {
@@ -88,7 +74,7 @@ TEST(Vtk, VtuHexahedraWithFieldsReadsBackExactly) {
   MatX disp = MatX::NullaryExpr(12, 3, [&]() { return u(rng) / 3.0; });
   MatX temp = MatX::NullaryExpr(12, 1, [&]() { return u(rng) * 1e-300; });
   MatX stress = MatX::Constant(2, 1, 1.0 / 7.0);
-  const fs::path p = tmp_dir() / "grid.vtu";
+  const fs::path p = scratch_dir("io") / "grid.vtu";
   write_vtu(p, P, H, {{"displacement", disp}, {"temperature", temp}}, {{"von_mises", stress}});
   const std::string xml = slurp(p);
 
@@ -124,7 +110,7 @@ TEST(Vtk, VtpPointsLinesTriangles) {
   MatX s = MatX::Constant(5, 1, 2.5);
   MatX c(5, 1);
   c << 1, 2, 3, 4, 5;  // 1 vert + 2 lines + 2 triangles
-  const fs::path p = tmp_dir() / "poly.vtp";
+  const fs::path p = scratch_dir("io") / "poly.vtp";
   write_vtp(p, g, {{"pressure", s}}, {{"id", c}});
   const std::string xml = slurp(p);
   EXPECT_NE(xml.find("NumberOfPoints=\"5\" NumberOfVerts=\"1\" NumberOfLines=\"2\" "
@@ -151,7 +137,7 @@ TEST(Vtk, VtpPointsLinesTriangles) {
 }
 
 TEST(Vtk, PvdCollection) {
-  const fs::path p = tmp_dir() / "series.pvd";
+  const fs::path p = scratch_dir("io") / "series.pvd";
   write_pvd(p, {{0.0, "frame_0000.vtu", 0}, {0.01, "frame_0001.vtu", 0}, {0.02, "a&b.vtp", 1}});
   const std::string xml = slurp(p);
   EXPECT_EQ(count(xml, "<DataSet "), 3u);
@@ -162,7 +148,7 @@ TEST(Vtk, PvdCollection) {
 }
 
 TEST(Vtk, RefusesNanAndBadInputWithoutWriting) {
-  const fs::path d = tmp_dir() / "refuse";
+  const fs::path d = scratch_dir("io") / "refuse";
   fs::create_directories(d);
   MatX3 P;
   MatX8i H;

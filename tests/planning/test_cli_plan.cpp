@@ -12,8 +12,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
+
+using namespace hyplan::test;
 
 namespace {
 const std::string kCli = HYPLAN_CLI;
@@ -27,12 +30,6 @@ int run(const std::string& cmd) {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 fs::path tmpdir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("hyplan_cli_" + name + "_" + std::to_string(::getpid()));

@@ -12,9 +12,12 @@
 #include "hyplan/core/check.hpp"
 #include "hyplan/qp/active_set_qp.hpp"
 #include "hyplan/qp/qp_problem_io.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 using namespace hyplan::qp;
+
+using namespace hyplan::test;
 
 namespace {
 
@@ -429,16 +432,6 @@ TEST(QpProblemIo, ErrorsNameFileAndField) {
 // ---- CLI -------------------------------------------------------------------------------------
 
 namespace {
-int run(const std::string& cmd, std::string& out) {
-  out.clear();
-  FILE* f = popen(cmd.c_str(), "r");
-  if (!f) return -1;
-  char buf[4096];
-  size_t k;
-  while ((k = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, k);
-  const int st = pclose(f);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
 }  // namespace
 
 TEST(VerifyQpCli, PrintsJsonAndExitCodes) {

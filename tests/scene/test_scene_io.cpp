@@ -52,7 +52,7 @@ std::string load_error(const std::string& path, const std::vector<std::string>& 
   return "";
 }
 
-int run_cli(const std::string& args) {
+int cli_exit_code(const std::string& args) {
   const std::string cmd = std::string("\"") + HYPLAN_CLI + "\" " + args + " >/dev/null 2>&1";
   const int status = std::system(cmd.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -216,7 +216,7 @@ TEST(SceneBadCorpus, EachFileGivesItsMessageWithFileLineAndField) {
 }
 
 TEST(SceneBadCorpus, CliCheckExitsWithTwoOnEachFile) {
-  for (const fs::path& f : bad_scenes()) EXPECT_EQ(run_cli("check \"" + f.string() + "\""), 2) << f;
+  for (const fs::path& f : bad_scenes()) EXPECT_EQ(cli_exit_code("check \"" + f.string() + "\""), 2) << f;
 }
 
 // ------------------------------------------------------------------------------------------
@@ -418,9 +418,9 @@ TEST(SceneOverrides, ErrorsNameTheOverride) {
 
 TEST(SceneOverrides, CliAppliesThemAndRejectsBadOnes) {
   EXPECT_EQ(
-      run_cli("check \"" + full_path() + "\" --set planning.force_max=4 --set time_step=0.02"), 0);
-  EXPECT_EQ(run_cli("check \"" + full_path() + "\" --set planning.force_mx=4"), 2);
-  EXPECT_EQ(run_cli("check \"" + full_path() + "\" --set soft_part.material.poisson_ratio=0.5"), 2);
+      cli_exit_code("check \"" + full_path() + "\" --set planning.force_max=4 --set time_step=0.02"), 0);
+  EXPECT_EQ(cli_exit_code("check \"" + full_path() + "\" --set planning.force_mx=4"), 2);
+  EXPECT_EQ(cli_exit_code("check \"" + full_path() + "\" --set soft_part.material.poisson_ratio=0.5"), 2);
 }
 
 // ------------------------------------------------------------------------------------------
@@ -503,7 +503,7 @@ TEST(DefaultScene, ShippedFileWithThePhantomOutputs) {
     GTEST_SKIP() << "data/meshes not generated yet (hyplan phantom)";
   const SceneSpec s = load_scene(scene.string());
   EXPECT_EQ(s.targets.size(), 4u);
-  EXPECT_EQ(run_cli("check \"" + scene.string() + "\""), 0);
+  EXPECT_EQ(cli_exit_code("check \"" + scene.string() + "\""), 0);
 }
 
 // ------------------------------------------------------------------------------------------

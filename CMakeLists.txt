@@ -16,11 +16,16 @@ option(HYPLAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
 option(HYPLAN_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(HYPLAN_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang; implies the sanitizers)" OFF)
 
+# The sanitizers of HYPLAN_SANITIZE / HYPLAN_FUZZ. "undefined" alone is for the mesh fuzz target:
+# assimp's OBJ reader fills a 16 MiB buffer per file, which ASan's allocator makes ~10× slower
+# (docs/hardening.md).
+set(HYPLAN_SANITIZERS "address,undefined" CACHE STRING "sanitizers of HYPLAN_SANITIZE/HYPLAN_FUZZ")
+
 # --- sanitizers and fuzzing (docs/hardening.md) -----------------------------------------------
 if(HYPLAN_SANITIZE OR HYPLAN_FUZZ)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+  add_compile_options(-fsanitize=${HYPLAN_SANITIZERS} -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+  add_link_options(-fsanitize=${HYPLAN_SANITIZERS})
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # gcc 12 + ASan: false -Wmaybe-uninitialized inside <regex>'s std::function (libstdc++ headers)
     add_compile_options(-Wno-maybe-uninitialized)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Builds hyplan with AddressSanitizer + UndefinedBehaviorSanitizer into ./build-asan and runs the unit
-# tests under them (the long plan regressions and the install test are left to the Release run).
+# Builds hyplan with AddressSanitizer + UndefinedBehaviorSanitizer into ./build-asan and runs the whole
+# test suite under them (all but the install test, which packages the Release build). A unity build
+# at -O1 keeps the sanitized build within CI's time (docs/hardening.md).
 #   ASAN_JOBS=1 bash scripts/test_sanitized.sh       build parallelism (default: nproc)
 #   ASAN_TARGETS="test_core test_io" bash ...        build and run only these test executables
 #   bash scripts/test_sanitized.sh -R Scene          extra ctest arguments
@@ -12,8 +13,8 @@ generator=()
 command -v ninja >/dev/null && generator=(-G Ninja)
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" \
-    -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DCMAKE_UNITY_BUILD=ON \
+    -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
 fi
 start=$(date +%s)
 targets=()
@@ -29,6 +30,9 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_stri
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$here/tests/fuzz/lsan.supp}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 start=$(date +%s)
+exclude="${ASAN_EXCLUDE:-install}"
+# with ASAN_TARGETS the other executables are not built: their placeholder tests are skipped
+[ -n "${ASAN_TARGETS:-}" ] && exclude="$exclude|_NOT_BUILT"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$(nproc 2>/dev/null || echo 2)" \
-  -E "${ASAN_EXCLUDE:-BiopsyPlan|CliSweep|PaperFig9|install}|_NOT_BUILT" "$@"
+  -E "$exclude" "$@"
 echo "test_sanitized: tests $(( $(date +%s) - start )) s"

@@ -200,8 +200,30 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
                                   aiComponent_COLORS | aiComponent_TEXCOORDS |
                                   aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
                                   aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS);
-  const aiScene* scene = importer.ReadFile(
-      name, aiProcess_RemoveComponent | aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  // Import and validate first, post-process second. An importer can leave a mesh whose
+  // mPrimitiveTypes disagree with its faces (a PLY face with a garbage index count: "polygon" with
+  // only triangles); assimp's Triangulate step then hits an ai_assert and aborts the process (fuzz
+  // finding, tests/data/fuzz_regressions/mesh). The types are recomputed from the faces in between.
+  const aiScene* scene = importer.ReadFile(name, aiProcess_ValidateDataStructure);
+  HYPLAN_THROW_UNLESS(
+      scene != nullptr && scene->mRootNode != nullptr,
+      "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
+  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+    aiMesh* mesh = scene->mMeshes[m];  // owned by the importer, which post-processes it below
+    unsigned types = 0;
+    for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+      const unsigned n = mesh->mFaces[f].mNumIndices;
+      HYPLAN_THROW_UNLESS(n > 0, "read_triangle_mesh: " << name << ": mesh " << m << " face " << f
+                                                        << " has no vertex indices");
+      types |= n == 1 ? aiPrimitiveType_POINT
+               : n == 2 ? aiPrimitiveType_LINE
+               : n == 3 ? aiPrimitiveType_TRIANGLE
+                        : aiPrimitiveType_POLYGON;
+    }
+    mesh->mPrimitiveTypes = types;
+  }
+  scene = importer.ApplyPostProcessing(aiProcess_RemoveComponent | aiProcess_Triangulate |
+                                       aiProcess_JoinIdenticalVertices);
   HYPLAN_THROW_UNLESS(
       scene != nullptr && scene->mRootNode != nullptr,
       "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());

@@ -1,8 +1,11 @@
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -28,30 +31,62 @@ std::string lower_ext(const std::filesystem::path& p) {
   return e;
 }
 
-// Checks the header of a PLY file (by extension or a leading "ply") against the grammar of the
-// format before assimp sees it: assimp 5.2's PLY reader loops for ever, re-reading at end of file,
-// on a header line such as `property l 0` (found by fuzz_mesh; tests/data/fuzz_regressions/mesh/).
-void check_ply_header(const std::filesystem::path& path, const std::string& name) {
+// Checks a PLY file (by extension or a leading "ply") against the grammar of the format, header
+// and body, before assimp sees it. assimp 5.2's PLY reader loops for ever, re-reading at end of
+// file, when the file holds less than its header declares: on a header line such as
+// `property l 0`, or a body with fewer elements than declared (both found by fuzz_mesh;
+// tests/data/fuzz_regressions/mesh/). The body is walked as the header describes it (ASCII:
+// whitespace-separated numbers; binary: the types' sizes, list counts read in the file's byte
+// order), so every element the header promises must be there.
+struct PlyProperty {
+  bool list = false;
+  int count_size = 0;  // list count type size [bytes]
+  bool count_signed = false;
+  int size = 0;        // scalar or list item size [bytes]
+};
+struct PlyElement {
+  std::string name;
+  unsigned long long count = 0;
+  std::vector<PlyProperty> props;
+};
+
+int ply_type_size(const std::string& t, bool* is_signed = nullptr, bool* is_integer = nullptr) {
+  struct T {
+    const char* name;
+    int size;
+    bool sign, integer;
+  };
+  static const T kTypes[] = {
+      {"char", 1, true, true},    {"uchar", 1, false, true},  {"short", 2, true, true},
+      {"ushort", 2, false, true}, {"int", 4, true, true},     {"uint", 4, false, true},
+      {"float", 4, true, false},  {"double", 8, true, false}, {"int8", 1, true, true},
+      {"uint8", 1, false, true},  {"int16", 2, true, true},   {"uint16", 2, false, true},
+      {"int32", 4, true, true},   {"uint32", 4, false, true}, {"float32", 4, true, false},
+      {"float64", 8, true, false}};
+  for (const T& k : kTypes)
+    if (t == k.name) {
+      if (is_signed) *is_signed = k.sign;
+      if (is_integer) *is_integer = k.integer;
+      return k.size;
+    }
+  return 0;
+}
+
+void check_ply(const std::filesystem::path& path, const std::string& name) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
   std::getline(in, line);
   // assimp picks the reader by extension first, then by content (a leading "ply" token)
   const std::string ext = lower_ext(path);
   if (ext != ".ply" && (ext == ".stl" || ext == ".obj" || line.rfind("ply", 0) != 0)) return;
+  const std::string where = "read_triangle_mesh: " + name + ": PLY";
   if (!line.empty() && line.back() == '\r') line.pop_back();
-  HYPLAN_THROW_UNLESS(line == "ply", "read_triangle_mesh: " << name << ": PLY: expected the first "
-                                                                      "line \"ply\"");
-  static const char* const kTypes[] = {"char",   "uchar",  "short", "ushort",  "int",
-                                       "uint",   "float",  "double", "int8",   "uint8",
-                                       "int16",  "uint16", "int32", "uint32",  "float32",
-                                       "float64"};
-  const auto is_type = [](const std::string& t) {
-    return std::find_if(std::begin(kTypes), std::end(kTypes),
-                        [&](const char* k) { return t == k; }) != std::end(kTypes);
-  };
+  HYPLAN_THROW_UNLESS(line == "ply", where << ": expected the first line \"ply\"");
   int number = 1;
-  bool format = false;
-  while (std::getline(in, line)) {
+  std::string format;
+  std::vector<PlyElement> elements;
+  bool ended = false;
+  while (!ended && std::getline(in, line)) {
     ++number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream ls(line);
@@ -59,30 +94,106 @@ void check_ply_header(const std::filesystem::path& path, const std::string& name
     ls >> kw;
     bool ok = false;
     if (kw == "end_header") {
-      HYPLAN_THROW_UNLESS(format, "read_triangle_mesh: " << name << ": PLY header without a "
-                                                                    "format line");
-      return;
+      ok = line == "end_header";  // nothing else on the line: the body starts after its newline
+      ended = ok;
     } else if (kw == "comment" || kw == "obj_info") {
       ok = true;
     } else if (kw == "format") {
-      ok = bool(ls >> a >> b) && !(ls >> extra) &&
+      ok = format.empty() && bool(ls >> a >> b) && !(ls >> extra) &&
            (a == "ascii" || a == "binary_little_endian" || a == "binary_big_endian");
-      format = ok;
+      if (ok) format = a;
     } else if (kw == "element") {
       long long count = -1;
       ok = bool(ls >> a >> count) && count >= 0 && !(ls >> extra);
+      if (ok) elements.push_back({a, static_cast<unsigned long long>(count), {}});
     } else if (kw == "property") {
-      if (ls >> a && a == "list")
-        ok = bool(ls >> a >> b >> c) && is_type(a) && is_type(b) && !(ls >> extra);
-      else
-        ok = bool(ls >> b) && is_type(a) && !(ls >> extra);
+      PlyProperty pr;
+      bool integer = false;
+      if (ls >> a && a == "list") {
+        pr.list = true;
+        ok = bool(ls >> a >> b >> c) && !(ls >> extra) && !elements.empty();
+        pr.count_size = ok ? ply_type_size(a, &pr.count_signed, &integer) : 0;
+        pr.size = ok ? ply_type_size(b) : 0;
+        ok = ok && pr.count_size > 0 && integer && pr.size > 0;
+      } else {
+        ok = bool(ls >> b) && !(ls >> extra) && !elements.empty();
+        pr.size = ok ? ply_type_size(a) : 0;
+        ok = ok && pr.size > 0;
+      }
+      if (ok) elements.back().props.push_back(pr);
     }
-    HYPLAN_THROW_UNLESS(ok, "read_triangle_mesh: " << name << ": PLY header line " << number
-                                                   << ": expected format/element/property/"
-                                                      "comment/end_header, got \""
-                                                   << line.substr(0, 80) << "\"");
+    HYPLAN_THROW_UNLESS(ok, where << " header line " << number
+                                  << ": expected format/element/property/comment/end_header, got \""
+                                  << line.substr(0, 80) << "\"");
   }
-  HYPLAN_THROW_UNLESS(false, "read_triangle_mesh: " << name << ": PLY header without end_header");
+  HYPLAN_THROW_UNLESS(ended, where << " header without end_header");
+  HYPLAN_THROW_UNLESS(!format.empty(), where << " header without a format line");
+  for (const PlyElement& e : elements)
+    HYPLAN_THROW_UNLESS(e.count == 0 || !e.props.empty(),
+                        where << ": element '" << e.name << "' has " << e.count
+                              << " entries but no properties");
+  const std::string body((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto short_body = [&](const PlyElement& e, unsigned long long i) {
+    HYPLAN_THROW_UNLESS(false, where << ": the body ends in element '" << e.name << "' entry " << i
+                                     << " of " << e.count << " declared by the header");
+  };
+  if (format == "ascii") {
+    const char* p = body.c_str();
+    const char* const end = p + body.size();
+    // next whitespace-separated token as a number (integer when asked); false at the end
+    auto next = [&](double& v) {
+      while (p < end && std::isspace(static_cast<unsigned char>(*p))) ++p;
+      if (p >= end) return false;
+      const char* q = p;
+      while (q < end && !std::isspace(static_cast<unsigned char>(*q))) ++q;
+      const std::string tok(p, q);
+      char* stop = nullptr;
+      v = std::strtod(tok.c_str(), &stop);
+      HYPLAN_THROW_UNLESS(stop == tok.c_str() + tok.size() && std::isfinite(v),
+                          where << ": expected a number in the body, got \"" << tok.substr(0, 40)
+                                << "\"");
+      p = q;
+      return true;
+    };
+    for (const PlyElement& e : elements)
+      for (unsigned long long i = 0; i < e.count; ++i)
+        for (const PlyProperty& pr : e.props) {
+          double v = 0;
+          if (!next(v)) short_body(e, i);
+          if (!pr.list) continue;
+          HYPLAN_THROW_UNLESS(v >= 0 && v == std::floor(v) && v <= static_cast<double>(body.size()),
+                              where << ": element '" << e.name << "' entry " << i
+                                    << ": expected a list length (a whole number >= 0), got " << v);
+          for (long long k = 0; k < static_cast<long long>(v); ++k) {
+            double item = 0;
+            if (!next(item)) short_body(e, i);
+          }
+        }
+    return;
+  }
+  const bool big = format == "binary_big_endian";
+  std::size_t at = 0;
+  for (const PlyElement& e : elements)
+    for (unsigned long long i = 0; i < e.count; ++i)
+      for (const PlyProperty& pr : e.props) {
+        if (!pr.list) {
+          if (body.size() - at < static_cast<std::size_t>(pr.size)) short_body(e, i);
+          at += static_cast<std::size_t>(pr.size);
+          continue;
+        }
+        if (body.size() - at < static_cast<std::size_t>(pr.count_size)) short_body(e, i);
+        unsigned long long raw = 0;
+        for (int k = 0; k < pr.count_size; ++k) {
+          const unsigned char byte = static_cast<unsigned char>(body[at + (big ? k : pr.count_size - 1 - k)]);
+          raw = (raw << 8) | byte;
+        }
+        at += static_cast<std::size_t>(pr.count_size);
+        const bool negative = pr.count_signed && (raw >> (8 * pr.count_size - 1)) != 0;
+        HYPLAN_THROW_UNLESS(!negative, where << ": element '" << e.name << "' entry " << i
+                                             << ": negative list length");
+        if ((body.size() - at) / static_cast<std::size_t>(pr.size) < raw) short_body(e, i);
+        at += static_cast<std::size_t>(raw) * static_cast<std::size_t>(pr.size);
+      }
 }
 
 double bbox_diag2(const MatX3& V) {
@@ -191,7 +302,7 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
   HYPLAN_THROW_UNLESS(std::isfinite(opts.scale) && opts.scale > 0,
                       "read_triangle_mesh: scale: expected > 0, got " << opts.scale);
 
-  check_ply_header(path, name);
+  check_ply(path, name);
 
   Assimp::Importer importer;
   // normals, texture coordinates and colours would keep STL's per-face vertices apart

@@ -236,3 +236,72 @@ TEST(MeshIo, ReadsBinaryPly) {
   EXPECT_TRUE(r.closed_manifold()) << r.summary();
   EXPECT_NEAR(r.signed_volume, 1.0 / 6.0, 1e-15);
 }
+
+// The PLY body is walked as the header declares it before assimp sees the file (assimp 5.2 loops
+// for ever at end of file on a short body — a fuzz finding): a complete binary file in either byte
+// order reads, the same file one byte short, an ASCII body with a missing face or a list length
+// that is not a whole number are InputErrors that say where the body ends.
+TEST(MeshIo, PlyBodiesAreCheckedAgainstTheirHeader) {
+  const float v[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  const int f[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+  auto binary = [&](bool big, std::size_t drop) {
+    std::string body;
+    auto put = [&](const void* p, std::size_t n) {
+      std::string b(static_cast<const char*>(p), n);
+      if (big) std::reverse(b.begin(), b.end());  // the host is little-endian (x86-64)
+      body += b;
+    };
+    for (const auto& xyz : v)
+      for (float c : xyz) put(&c, 4);
+    for (const auto& t : f) {
+      const unsigned char n = 3;
+      put(&n, 1);
+      for (int i : t) put(&i, 4);
+    }
+    body.resize(body.size() - drop);
+    const fs::path p = scratch_dir("io") / (std::string(big ? "big" : "little") + std::to_string(drop) + ".ply");
+    std::ofstream os(p, std::ios::binary);
+    os << "ply\nformat " << (big ? "binary_big_endian" : "binary_little_endian")
+       << " 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+          "element face 4\nproperty list uchar int vertex_indices\nend_header\n"
+       << body;
+    return p;
+  };
+  const TriangleMesh little = read_triangle_mesh(binary(false, 0));
+  const TriangleMesh big = read_triangle_mesh(binary(true, 0));
+  EXPECT_EQ(little.F.rows(), 4);
+  EXPECT_EQ(big.V, little.V);
+  EXPECT_EQ(big.F, little.F);
+  for (bool be : {false, true}) {
+    try {
+      read_triangle_mesh(binary(be, 1));
+      ADD_FAILURE() << "a body one byte short was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("element 'face' entry 3 of 4"), std::string::npos) << e.what();
+    }
+  }
+  const std::string head =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0\n1 0 0\n0 1 0\n";
+  auto ascii = [&](const std::string& name, const std::string& faces) {
+    const fs::path p = scratch_dir("io") / name;
+    std::ofstream(p, std::ios::binary) << head << faces;
+    return p;
+  };
+  EXPECT_EQ(read_triangle_mesh(ascii("two.ply", "3 0 1 2\n3 0 2 1\n")).F.rows(), 2);
+  const std::pair<const char*, const char*> bad[] = {
+      {"3 0 1 2\n", "element 'face' entry 1 of 2"},       // a face missing
+      {"3 0 1 2\n3 0 2\n", "element 'face' entry 1 of 2"}, // a list item missing
+      {"3 0 1 2\n2.5 0 2\n", "list length"},               // not a whole number
+      {"3 0 1 2\nx 0 1 2\n", "expected a number"},
+  };
+  for (const auto& [faces, what] : bad) {
+    try {
+      read_triangle_mesh(ascii("bad.ply", faces));
+      ADD_FAILURE() << "accepted: " << faces;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << faces << " -> " << e.what();
+    }
+  }
+}

@@ -105,6 +105,13 @@ QpCase read_qp_case(const std::string& path) {
     const int n = integer(field(j, "n", path), path, "n");
     const int m = integer(field(j, "m", path), path, "m");
     HYPLAN_THROW_UNLESS(n > 0 && m >= 0, path << ": fields \"n\"/\"m\": expected n > 0, m >= 0");
+    // the active-set solver is dense: H (n×n) and the general rows (≤ m×n) are stored in full, so
+    // the sizes are capped before anything is allocated (n = 20 000 would ask for 3.2 GB)
+    constexpr long long kMaxDense = 4000;
+    HYPLAN_THROW_UNLESS(n <= kMaxDense && static_cast<long long>(m) * n <= 25000000LL,
+                        path << ": fields \"n\"/\"m\": n = " << n << ", m = " << m
+                             << ": the dense active-set solver takes n <= " << kMaxDense
+                             << " and m*n <= 25 000 000 (200 MB of dense rows)");
     const SpMat P = triplets(j, "P", path, n, n);
     c.A_file = triplets(j, "A", path, m, n);
     const VecX q = vector_field(j, "q", path, n, 0, false);

@@ -472,3 +472,17 @@ TEST(VerifyQpCli, PrintsJsonAndExitCodes) {
   }
   EXPECT_EQ(run(std::string(HYPLAN_CLI) + " verify qp " + path + " 2>/dev/null", out), 2);
 }
+
+// A declared size beyond what the dense solver can hold is rejected before any allocation (it used
+// to allocate the n×n Hessian first: 3.2 GB for n = 20 000).
+TEST(QpCaseReader, OversizedProblemIsRejectedBeforeAllocating) {
+  const auto path = scratch_dir("qp") / "huge.json";
+  std::ofstream(path) << R"({"name": "huge", "n": 20000, "m": 0, "P": {"i": [], "j": [], "x": []},
+    "q": [], "A": {"i": [], "j": [], "x": []}, "l": [], "u": [], "r": 0})";
+  try {
+    read_qp_case(path.string());
+    ADD_FAILURE() << "accepted n = 20000";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("n <= 4000"), std::string::npos) << e.what();
+  }
+}

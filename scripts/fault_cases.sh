@@ -15,16 +15,17 @@ base=(--set planning.bed_search=false --set planning.alignment_frame_cap=40)
 # scene so its relative paths still resolve; removed on exit.
 tmp_scenes=()
 trap 'rm -f "${tmp_scenes[@]}"' EXIT
-inline_targets() {  # NAME TARGETS_YAML -> path of a scene whose targets are TARGETS_YAML
-  local f="$here/data/scenes/.fault_$1_$$.yaml"
-  sed "s|^targets_file:.*|targets: $2|" "$scene" >"$f"
-  tmp_scenes+=("$f")
-  echo "$f"
+inline_targets() {  # FILE TARGETS_YAML: the default scene with TARGETS_YAML as its targets
+  sed "s|^targets_file:.*|targets: $2|" "$scene" >"$1"
 }
 # grid box of the default scene: [-0.08, -0.08, -0.06] .. [0.12, 0.08, 0.12]
-boundary_face=$(inline_targets face '[{name: F, center: [0.12, 0, 0.03], radius: 0.005}]')
-boundary_corner=$(inline_targets corner '[{name: C, center: [0.12, 0.08, 0.12], radius: 0.005}]')
-outside=$(inline_targets outside '[{name: O, center: [0.1201, 0, 0.03], radius: 0.005}]')
+boundary_face="$here/data/scenes/.fault_face_$$.yaml"
+boundary_corner="$here/data/scenes/.fault_corner_$$.yaml"
+outside="$here/data/scenes/.fault_outside_$$.yaml"
+tmp_scenes+=("$boundary_face" "$boundary_corner" "$outside")  # in this shell, for the trap
+inline_targets "$boundary_face" '[{name: F, center: [0.12, 0, 0.03], radius: 0.005}]'
+inline_targets "$boundary_corner" '[{name: C, center: [0.12, 0.08, 0.12], radius: 0.005}]'
+inline_targets "$outside" '[{name: O, center: [0.1201, 0, 0.03], radius: 0.005}]'
 cases=(
   "baseline|"
   "cylinder E = 1 Pa|soft_part.material.young_modulus=1"

@@ -7,7 +7,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 runs="${1:-1000000}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(lcp_case markups urdf qp_case scene fem_case mesh)
+[ ${#targets[@]} -eq 0 ] && targets=(lcp_case markups trajectory urdf qp_case scene fem_case mesh)
 log="${FUZZ_CAMPAIGN_LOG:-${FUZZ_BUILD_DIR:-$here/build-fuzz}/campaign.log}"
 mkdir -p "$(dirname "$log")"
 for t in "${targets[@]}"; do

@@ -11,11 +11,12 @@ BUILD_DIR="${ASAN_BUILD_DIR:-$here/build-asan}"
 jobs="${ASAN_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 generator=()
 command -v ninja >/dev/null && generator=(-G Ninja)
-if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
-  cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DCMAKE_UNITY_BUILD=ON \
-    -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
-fi
+# configured every time (cheap when nothing changed), so an older build-asan gets these settings
+generator_in_cache=$(grep -s '^CMAKE_GENERATOR:' "$BUILD_DIR/CMakeCache.txt" | cut -d= -f2 || true)
+[ -n "$generator_in_cache" ] && generator=(-G "$generator_in_cache")
+cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DCMAKE_UNITY_BUILD=ON \
+  -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
 start=$(date +%s)
 targets=()
 for t in ${ASAN_TARGETS:-}; do targets+=(--target "$t"); done

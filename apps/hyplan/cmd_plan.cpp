@@ -67,11 +67,12 @@ void add_plan(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   c->callback([a] {
+    PlanOptions opt;
+    // first: a Ctrl-C while the scene and its meshes load still ends in an incomplete report
+    opt.interrupt = install_sigint_handler();
     const scene::SceneSpec sc = scene::load_scene(a->scene, a->set);
     const scene::SceneAssets assets = scene::load_scene_assets(sc);
     std::filesystem::create_directories(a->out);
-    PlanOptions opt;
-    opt.interrupt = install_sigint_handler();
     if (!a->quiet) opt.progress = [](const std::string& s) { std::cerr << "hyplan: " << s << "\n"; };
     std::unique_ptr<VtkSeriesWriter> vtk;
     if (!a->no_vtk) {

@@ -88,7 +88,8 @@ void check_ply(const std::filesystem::path& path, const std::string& name) {
   bool ended = false;
   while (!ended && std::getline(in, line)) {
     ++number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
+      line.pop_back();  // CRLF files and trailing blanks
     std::istringstream ls(line);
     std::string kw, a, b, c, extra;
     ls >> kw;
@@ -138,37 +139,52 @@ void check_ply(const std::filesystem::path& path, const std::string& name) {
                                      << " of " << e.count << " declared by the header");
   };
   if (format == "ascii") {
-    const char* p = body.c_str();
-    const char* const end = p + body.size();
-    // next whitespace-separated token as a number (integer when asked); false at the end
-    auto next = [&](double& v) {
-      while (p < end && std::isspace(static_cast<unsigned char>(*p))) ++p;
-      if (p >= end) return false;
-      const char* q = p;
-      while (q < end && !std::isspace(static_cast<unsigned char>(*q))) ++q;
-      const std::string tok(p, q);
-      char* stop = nullptr;
-      v = std::strtod(tok.c_str(), &stop);
-      HYPLAN_THROW_UNLESS(stop == tok.c_str() + tok.size() && std::isfinite(v),
-                          where << ": expected a number in the body, got \"" << tok.substr(0, 40)
-                                << "\"");
-      p = q;
-      return true;
+    // one element entry per line, as assimp reads it (a line short of tokens, or fewer lines than
+    // entries, sends its reader past the end of the file)
+    std::istringstream body_in(body);
+    std::string text;
+    long long line_no = number;
+    auto next_line = [&]() {
+      while (std::getline(body_in, text)) {
+        ++line_no;
+        if (text.find_first_not_of(" \t\r") != std::string::npos) return true;
+      }
+      return false;
     };
     for (const PlyElement& e : elements)
-      for (unsigned long long i = 0; i < e.count; ++i)
+      for (unsigned long long i = 0; i < e.count; ++i) {
+        if (!next_line()) short_body(e, i);
+        std::istringstream ls(text);
+        std::string tok;
+        // next token of the entry's line as a number; false when the line has no more
+        auto next = [&](double& v) {
+          if (!(ls >> tok)) return false;
+          char* stop = nullptr;
+          v = std::strtod(tok.c_str(), &stop);
+          HYPLAN_THROW_UNLESS(stop == tok.c_str() + tok.size() && std::isfinite(v),
+                              where << " line " << line_no << ": expected a number, got \""
+                                    << tok.substr(0, 40) << "\"");
+          return true;
+        };
+        auto short_line = [&] {
+          HYPLAN_THROW_UNLESS(false, where << " line " << line_no << ": element '" << e.name
+                                           << "' entry " << i << " of " << e.count
+                                           << " has fewer values than the header declares");
+        };
         for (const PlyProperty& pr : e.props) {
           double v = 0;
-          if (!next(v)) short_body(e, i);
+          if (!next(v)) short_line();
           if (!pr.list) continue;
-          HYPLAN_THROW_UNLESS(v >= 0 && v == std::floor(v) && v <= static_cast<double>(body.size()),
-                              where << ": element '" << e.name << "' entry " << i
-                                    << ": expected a list length (a whole number >= 0), got " << v);
+          HYPLAN_THROW_UNLESS(v >= 0 && v == std::floor(v) && v <= static_cast<double>(text.size()),
+                              where << " line " << line_no << ": element '" << e.name << "' entry "
+                                    << i << ": expected a list length (a whole number >= 0), got "
+                                    << v);
           for (long long k = 0; k < static_cast<long long>(v); ++k) {
             double item = 0;
-            if (!next(item)) short_body(e, i);
+            if (!next(item)) short_line();
           }
         }
+      }
     return;
   }
   const bool big = format == "binary_big_endian";

@@ -162,7 +162,7 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
   effector_rows(m.sys, state, task, de, Hq, Hp);
   r.final_error = de.head(3).norm();
   // the probe must stay in the rectum: withdrawal of the tip along the inserted axis
-  HYPLAN_DEMAND(!s.waypoints_P.empty());
+  HYPLAN_THROW_UNLESS(!s.waypoints_P.empty(), "planning.insertion_waypoints: expected at least one");
   const SE3 X_in = patient_to_world(m.bed_height, s.waypoints_P.back());
   auto withdrawal = [&] {
     return X_in.linear().col(2).dot(X_in.translation() - m.arm->X_W_tip(state.arm).translation());
@@ -268,6 +268,7 @@ std::string insertion_shortfall(const StepReport& ins) {
 void set_needle_status(TargetReport& t) {
   const std::string ins = insertion_shortfall(t.insertion);
   if (t.alignment.status == "withdrawn") {
+    t.needle.hit = false;  // a needle from a withdrawn tip does not count, wherever it points
     t.status = "unreachable";
     t.cause = ins.empty() ? t.alignment.cause : ins + "; then " + t.alignment.cause;
     return;

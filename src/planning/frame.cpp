@@ -356,10 +356,13 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     lambda = mcp.lambda;
   } else {
     qp::QpccProblem& pb = ws.qpcc;
-    pb.W_e = ws.W.block(nl, 0, e, nl);
+    const int ej = set.joint_motion_weight > 0 ? k : 0;  // joint-motion rows below the task rows
+    pb.W_e.resize(e + ej, nl);
+    pb.W_e.topRows(e) = ws.W.block(nl, 0, e, nl);
     pb.W_a = ws.W.block(0, 0, k, nl);
     pb.W_c = ws.W.block(k, 0, c, nl);
-    pb.delta0_e = ws.delta0.tail(e);
+    pb.delta0_e.resize(e + ej);
+    pb.delta0_e.head(e) = ws.delta0.tail(e);
     pb.delta0_a = ws.delta0.head(k);
     pb.delta0_c = ws.delta0.segment(k, c);
     const VecX& qlo = set.q_lower.size() == k ? set.q_lower : (ws.qlo = arm.params().chain.lower_limits());
@@ -370,11 +373,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     if (set.joint_motion_weight > 0) {
       // secondary objective rows w (δ_a − q_r), δ_a = W_a λ + δ⁰_a
       const double w = set.joint_motion_weight;
-      pb.W_e.resize(e + k, nl);
-      pb.W_e.topRows(e) = ws.W.block(nl, 0, e, nl);
       pb.W_e.bottomRows(k) = w * pb.W_a;
-      pb.delta0_e.resize(e + k);
-      pb.delta0_e.head(e) = ws.delta0.tail(e);
       pb.delta0_e.tail(k) = w * (pb.delta0_a - s.arm.q_r);
     }
     pb.F_max = set.force_max;
@@ -384,12 +383,12 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     VecX& guess = ws.gs_guess;
     guess.setZero(c);
     if (c > 0) {
-      ws.tmp_q.resize(c);  // reused: δ⁰_c with the previous λ_a held
-      ws.tmp_q.noalias() = ws.W.block(k, 0, c, k) * s.lambda_a;
-      ws.tmp_q += pb.delta0_c;
+      ws.d0c.resize(c);  // δ⁰_c with the previous λ_a held
+      ws.d0c.noalias() = ws.W.block(k, 0, c, k) * s.lambda_a;
+      ws.d0c += pb.delta0_c;
       ws.types.assign(c, constraint::RowType::signorini);
       const constraint::GsResult gs = constraint::solve_gauss_seidel(
-          ws.W.block(k, k, c, c), ws.tmp_q, ws.types, set.gs, lc_prev);
+          ws.W.block(k, k, c, c), ws.d0c, ws.types, set.gs, lc_prev);
       guess = gs.lambda;
     }
     qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);

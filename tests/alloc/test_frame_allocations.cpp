@@ -137,11 +137,12 @@ TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
   std::printf("  phases: arm assembly+factorization %ld, tissue assembly+factorization %ld, "
               "one CHOLMOD solve %ld, collision %ld\n",
               arm_assembly, tissue_assembly, arm_solve, collision);
-  // Issue 8 asks for zero per frame; measured on main at this commit: worst 260 per frame, almost
-  // all in the QPCC and its active-set QP (~70 per frame: per-branch QpResult, working sets,
-  // the visited-branch set) and inside CHOLMOD (cholmod_factorize's permuted transpose, ~4 per
-  // factorization; cholmod_solve2, ~2 per solve). The bounds below guard what is already
-  // allocation-free and the total against regressions until those are reworked.
+  // Issue 8 asks for zero per frame. Measured when this test was written: mean ~150, worst ~245
+  // per stable frame, almost all in the QPCC and its active-set QP (~70 per frame: per-branch
+  // QpResult, working sets, the visited-branch set) and inside CHOLMOD (cholmod_factorize's
+  // permuted transpose, ~4 per factorization; cholmod_solve2, ~2 per solve). The bounds below
+  // guard what is already allocation-free (the contact query; the wall refit and the sample
+  // positions are workspace-backed in step_frame) and the total against regressions.
   EXPECT_EQ(collision, 0);
   EXPECT_LE(worst, 320) << "heap allocations in a frame with a stable contact set";
 }

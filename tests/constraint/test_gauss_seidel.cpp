@@ -6,6 +6,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "hyplan/constraint/gauss_seidel.hpp"
 #include "hyplan/constraint/lcp_io.hpp"
@@ -231,14 +234,40 @@ TEST(LcpReader, MalformedCasesNameTheField) {
 }
 
 // n = 20 000 declared by q with empty rows of M: rejected before any n×n matrix (3.2 GB) exists.
+// The parse runs in a child limited to 1 GiB of address space, so allocating the matrix first
+// (what the reader did before) ends in std::bad_alloc there instead of an InputError.
 TEST(LcpReader, DeclaredSizeDoesNotAllocateBeforeTheRowsAreChecked) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "ASan reserves terabytes of shadow memory: no address-space limit under it";
+#else
   const int n = 20000;
   std::string text = "{\"q\": [";
   for (int i = 0; i < n; ++i) text += i ? ",0" : "0";
   text += "], \"M\": [";
   for (int i = 0; i < n; ++i) text += i ? ",[]" : "[]";
   text += "]}";
-  EXPECT_THROW(parse_lcp_case(text, "big.json"), InputError);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const rlimit lim{1ul << 30, 1ul << 30};
+    setrlimit(RLIMIT_AS, &lim);
+    int code = 3;
+    try {
+      parse_lcp_case(text, "big.json");
+      code = 0;
+    } catch (const InputError&) {
+      code = 1;
+    } catch (const std::bad_alloc&) {
+      code = 2;
+    } catch (...) {
+    }
+    _exit(code);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1) << "0: accepted, 2: bad_alloc (allocated first), 3: other";
+#endif
 }
 
 TEST(LcpReader, ReadsTheSameAsTheReferenceText) {

@@ -190,12 +190,13 @@ TEST(CorotationalHex, PolarRotationIsThePolarFactor) {
   double worst = 0;
   for (int trial = 0; trial < 400; ++trial) {
     Mat3 F;
-    const int kind = trial % 4;
+    const int kind = trial % 5;
     const Mat3 Q = so3_exp(Vec3(3.0 * u(g), 3.0 * u(g), 3.0 * u(g)));
     if (kind == 0) F = Q * (Mat3::Identity() + 0.05 * Mat3::NullaryExpr([&] { return u(g); }));
     if (kind == 1) F = Q * Vec3(1.5 + u(g), 1.0 + 0.5 * u(g), 0.6 + 0.3 * u(g)).asDiagonal();
     if (kind == 2) F = Q * Vec3(1.0, 1.0, 1e-4 * (1.5 + u(g))).asDiagonal();  // nearly flat
     if (kind == 3) F = Q * Vec3(1.0, 1.0 + 0.2 * u(g), -0.5).asDiagonal();     // inverted
+    if (kind == 4) F = Q * Vec3(1.0, 1.0, 1e-9 * (1.5 + u(g))).asDiagonal();  // below the Newton threshold
     Matrix83d x;
     for (int a = 0; a < 8; ++a) x.row(a) = (F * X.row(a).transpose()).transpose();
     const Mat3 R = hex_rotation(rest, x, RotationMethod::polar);
@@ -205,7 +206,7 @@ TEST(CorotationalHex, PolarRotationIsThePolarFactor) {
     Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
     const Mat3 R_svd = svd.matrixU() * svd.matrixV().transpose();
     worst = std::max(worst, (R - R_svd).lpNorm<Eigen::Infinity>());
-    EXPECT_LT((R - R_svd).lpNorm<Eigen::Infinity>(), 1e-9 / (kind == 2 ? 1.0 : 1e3)) << trial;
+    EXPECT_LT((R - R_svd).lpNorm<Eigen::Infinity>(), kind == 2 || kind == 4 ? 1e-9 : 1e-12) << trial;
     const Mat3 S = R.transpose() * F;
     EXPECT_LT((S - S.transpose()).norm(), 1e-12 * S.norm()) << trial;
     EXPECT_GT(Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (S + S.transpose())).eigenvalues().minCoeff(), 0)

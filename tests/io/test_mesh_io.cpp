@@ -292,7 +292,8 @@ TEST(MeshIo, PlyBodiesAreCheckedAgainstTheirHeader) {
   EXPECT_EQ(read_triangle_mesh(ascii("two.ply", "3 0 1 2\n3 0 2 1\n")).F.rows(), 2);
   const std::pair<const char*, const char*> bad[] = {
       {"3 0 1 2\n", "element 'face' entry 1 of 2"},       // a face missing
-      {"3 0 1 2\n3 0 2\n", "element 'face' entry 1 of 2"}, // a list item missing
+      {"3 0 1 2\n3 0 2\n", "fewer values"},                // a list item missing
+      {"3 0 1 2 3 0 2 1\n", "element 'face' entry 1 of 2"}, // both faces on one line
       {"3 0 1 2\n2.5 0 2\n", "list length"},               // not a whole number
       {"3 0 1 2\nx 0 1 2\n", "expected a number"},
   };

@@ -331,7 +331,8 @@ TEST(SerialChainErrors, JointCycleIsAnInputError) {
   <joint name="j3" type="fixed"><parent link="c"/><child link="tip"/></joint>
 </robot>)";
   const std::string msg = input_error_of([&] { parse_serial_chain(urdf, "base", "tip", "cycle.urdf"); });
-  // either urdfdom rejects it or the walk names the cycle; it must not hang or succeed
+  // urdfdom accepts the file (the cycle is off its root); the walk from the tip must name it
   ASSERT_FALSE(msg.empty());
   EXPECT_NE(msg.find("cycle.urdf"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("form a cycle"), std::string::npos) << msg;  // our walk, not urdfdom
 }

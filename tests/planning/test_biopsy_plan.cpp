@@ -44,8 +44,9 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
     EXPECT_LE(t.insertion.max_contact_force_sum, r.force_limit + 1e-9);
     EXPECT_LE(t.alignment_error, 1e-4) << t.name;  // DESIGN §4: 0.1 mm
-    // the needle starts inside the rectum: the tip stayed within planning.max_withdrawal (0.04 m)
-    EXPECT_LE(t.alignment.max_withdrawal, 0.04) << t.name;
+    // the needle starts well inside the rectum: the tip withdrew less than 30 mm of its 60 mm
+    // insertion (README; planning.max_withdrawal alone would only guarantee 40 mm)
+    EXPECT_LE(t.alignment.max_withdrawal, 0.03) << t.name;
     EXPECT_EQ(t.bed_height, 0.0) << t.name;  // no bed change needed with the 40° guide
     EXPECT_TRUE(t.bed_search.empty()) << t.name;
   }

@@ -142,7 +142,7 @@ struct FrameWorkspace {
   VecX delta_begin, delta0;
   // per-frame scratch kept for its capacity (no heap allocation once sizes are stable)
   MatX3 samples_W, wall_V;
-  VecX wall_x, u, du, dv, de, lambda, lc_prev, gs_guess, tmp_q, tmp_p, qlo, qhi;
+  VecX wall_x, u, du, dv, de, lambda, lc_prev, gs_guess, d0c, tmp_q, tmp_p, qlo, qhi;
   MatX Heq, Hep;
   std::vector<constraint::RowType> types;
   qp::QpccProblem qpcc;

@@ -15,6 +15,7 @@ generator=()
 command -v ninja >/dev/null && generator=(-G Ninja)
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   CXX="${CXX:-clang++}" cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DHYPLAN_FUZZ=ON \
+    "-DHYPLAN_SANITIZERS=${FUZZ_SANITIZERS:-address,undefined}" \
     -DBUILD_SHARED_LIBS=OFF -DHYPLAN_BUILD_TESTS=OFF -DHYPLAN_BUILD_BENCHMARKS=OFF \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" >/dev/null
 fi

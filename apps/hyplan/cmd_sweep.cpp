@@ -80,6 +80,8 @@ void add_sweep(CLI::App& app) {
         }
       variants = next;
     }
+    // before loading anything: a Ctrl-C from here on ends in an incomplete summary
+    const std::atomic<bool>* interrupt = install_sigint_handler();
     // validate every variant before planning any (bad input: exit 2, nothing planned)
     std::vector<scene::SceneSpec> specs;
     for (const auto& v : variants) specs.push_back(scene::load_scene(a->scene, v));
@@ -91,7 +93,6 @@ void add_sweep(CLI::App& app) {
     std::vector<std::string> errors(n);
     std::atomic<int> next{0};
     std::mutex io;
-    const std::atomic<bool>* interrupt = install_sigint_handler();
     auto worker = [&] {
       for (int i = next++; i < n; i = next++) {
         try {
@@ -153,6 +154,9 @@ void add_sweep(CLI::App& app) {
       vs.push_back(v);
     }
     summary["variants"] = vs;
+    bool complete = true;
+    for (int i = 0; i < n; ++i) complete = complete && errors[i].empty() && reports[i].complete;
+    summary["complete"] = complete;  // false after a Ctrl-C: the variants say which finished
     write_text_atomically(std::filesystem::path(a->out) / "summary.json", summary.dump(2) + "\n");
     if (!a->quiet)
       for (int i = 0; i < n; ++i)

@@ -145,3 +145,31 @@ TEST(CliPlan, SigintWritesAnIncompleteReport) {
   EXPECT_FALSE(fs::exists(out / "report.json.tmp"));
   fs::remove_all(out);
 }
+
+// Ctrl-C during a sweep: exit 130, summary.json complete JSON (written atomically) saying which
+// variants finished, no temporary file left.
+TEST(CliSweep, SigintWritesAnIncompleteSummary) {
+  const fs::path out = tmpdir("sweep_sigint");
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string o = out.string();
+    execl(kCli.c_str(), kCli.c_str(), "sweep", kScene.c_str(), "--out", o.c_str(), "--quiet",
+          "--threads", "1", "--set", "soft_part.material.young_modulus=0.8e6,18e6", "--set",
+          "planning.alignment_tolerance=1e-12", "--set", "planning.bed_search=false",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const auto j = nlohmann::json::parse(slurp(out / "summary.json"));
+  EXPECT_FALSE(j["complete"].get<bool>());
+  ASSERT_EQ(j["variants"].size(), 2u);
+  EXPECT_FALSE(j["variants"][0]["complete"].get<bool>());  // the first was running at the signal
+  EXPECT_FALSE(fs::exists(out / "summary.json.tmp"));
+  fs::remove_all(out);
+}

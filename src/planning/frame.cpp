@@ -54,9 +54,20 @@ McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constra
     out.cause = "actuator compliance W_aa is not positive definite";
     return out;
   }
+  out.lambda.resize(n);
+  if (c == 0) {  // actuators only (Eigen's LDLT solve of an empty right-hand side is UB: UBSan)
+    if (k > 0) out.lambda = -Waa.solve(d0.head(k));
+    out.status = "converged";
+    out.ok = true;
+    return out;
+  }
   const MatX Wac = W.topRightCorner(k, c);
-  const MatX Wr = W.bottomRightCorner(c, c) - Wac.transpose() * Waa.solve(Wac);
-  const VecX dr = d0.tail(c) - Wac.transpose() * Waa.solve(d0.head(k));
+  MatX Wr = W.bottomRightCorner(c, c);
+  VecX dr = d0.tail(c);
+  if (k > 0) {
+    Wr -= Wac.transpose() * Waa.solve(Wac);
+    dr -= Wac.transpose() * Waa.solve(d0.head(k));
+  }
   VecX lc = VecX::Zero(c);
   std::vector<constraint::RowType> types(c, constraint::RowType::signorini);
   if (c > 0) {
@@ -92,9 +103,8 @@ McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constra
     out.residual = constraint::mcp_residual(Wr, dr, types, lc);
     out.status = out.residual <= gs.tolerance ? "converged" : "max_iterations";
   }
-  out.lambda.resize(n);
   out.lambda.tail(c) = lc;
-  out.lambda.head(k) = -Waa.solve(d0.head(k) + Wac * lc);
+  if (k > 0) out.lambda.head(k) = -Waa.solve(d0.head(k) + Wac * lc);
   out.ok = true;
   return out;
 }

@@ -8,6 +8,7 @@
 #include <iterator>
 #include <map>
 #include <memory>
+#include <new>
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
@@ -72,6 +73,15 @@ int ply_type_size(const std::string& t, bool* is_signed = nullptr, bool* is_inte
   return 0;
 }
 
+// An element or property name: a letter or '_' first, then letters, digits, '_' or '-'.
+bool ply_name(const std::string& n) {
+  if (n.empty() || !(std::isalpha(static_cast<unsigned char>(n[0])) || n[0] == '_')) return false;
+  return std::all_of(n.begin(), n.end(), [](char ch) {
+    const auto u = static_cast<unsigned char>(ch);
+    return std::isalnum(u) || ch == '_' || ch == '-';
+  });
+}
+
 void check_ply(const std::filesystem::path& path, const std::string& name) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
@@ -105,19 +115,21 @@ void check_ply(const std::filesystem::path& path, const std::string& name) {
       if (ok) format = a;
     } else if (kw == "element") {
       long long count = -1;
-      ok = bool(ls >> a >> count) && count >= 0 && !(ls >> extra);
+      // names are words: assimp reads a name such as "100000000001018448615\xe0955" as a count
+      // and asks for 64 GB (fuzz finding, tests/data/fuzz_regressions/mesh)
+      ok = bool(ls >> a >> count) && count >= 0 && !(ls >> extra) && ply_name(a);
       if (ok) elements.push_back({a, static_cast<unsigned long long>(count), {}});
     } else if (kw == "property") {
       PlyProperty pr;
       bool integer = false;
       if (ls >> a && a == "list") {
         pr.list = true;
-        ok = bool(ls >> a >> b >> c) && !(ls >> extra) && !elements.empty();
+        ok = bool(ls >> a >> b >> c) && !(ls >> extra) && !elements.empty() && ply_name(c);
         pr.count_size = ok ? ply_type_size(a, &pr.count_signed, &integer) : 0;
         pr.size = ok ? ply_type_size(b) : 0;
         ok = ok && pr.count_size > 0 && integer && pr.size > 0;
       } else {
-        ok = bool(ls >> b) && !(ls >> extra) && !elements.empty();
+        ok = bool(ls >> b) && !(ls >> extra) && !elements.empty() && ply_name(b);
         pr.size = ok ? ply_type_size(a) : 0;
         ok = ok && pr.size > 0;
       }
@@ -331,7 +343,14 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
   // mPrimitiveTypes disagree with its faces (a PLY face with a garbage index count: "polygon" with
   // only triangles); assimp's Triangulate step then hits an ai_assert and aborts the process (fuzz
   // finding, tests/data/fuzz_regressions/mesh). The types are recomputed from the faces in between.
-  const aiScene* scene = importer.ReadFile(name, aiProcess_ValidateDataStructure);
+  const aiScene* scene = nullptr;
+  try {
+    scene = importer.ReadFile(name, aiProcess_ValidateDataStructure);
+  } catch (const std::bad_alloc&) {  // an importer sized a buffer from a corrupt count
+    HYPLAN_THROW_UNLESS(false, "read_triangle_mesh: " << name
+                                                      << ": the file asks for more memory than "
+                                                         "this machine has (corrupt element count?)");
+  }
   HYPLAN_THROW_UNLESS(
       scene != nullptr && scene->mRootNode != nullptr,
       "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());

@@ -186,10 +186,11 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
     if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
     effector_rows(m.sys, state, task, de, Hq, Hp);
     r.final_error = de.head(3).norm();
-    r.max_withdrawal = std::max(r.max_withdrawal, withdrawal());
-    if (withdrawal() > s.max_withdrawal) {
+    const double back = withdrawal();
+    r.max_withdrawal = std::max(r.max_withdrawal, back);
+    if (back > s.max_withdrawal) {
       std::ostringstream why;
-      why << "alignment frame " << frame << ": the probe tip withdrew " << withdrawal() * 1e3
+      why << "alignment frame " << frame << ": the probe tip withdrew " << back * 1e3
           << " mm from the inserted pose (planning.max_withdrawal " << s.max_withdrawal * 1e3
           << " mm): the needle would not start inside the rectum";
       r.status = "withdrawn";

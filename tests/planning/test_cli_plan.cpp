@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
+#include <vector>
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -121,23 +122,34 @@ TEST(CliSimulate, FollowsTheTrajectoryAndRejectsBadFiles) {
   fs::remove_all(out);
 }
 
-TEST(CliPlan, SigintWritesAnIncompleteReport) {
-  const fs::path out = tmpdir("sigint");
+namespace {
+// Runs the CLI with `args` in a child, sends it SIGINT after 2.5 s and returns its wait status
+// (-1, which is not WIFEXITED, if the fork failed).
+int interrupted_cli(const std::vector<std::string>& args) {
   const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
+  if (pid < 0) return -1;
   if (pid == 0) {
-    const std::string o = out.string();
-    // an alignment tolerance no frame meets keeps every target at its 400-frame cap: the plan runs
-    // far longer (~10 s) than the 2.5 s before the signal, on any machine
-    execl(kCli.c_str(), kCli.c_str(), "plan", kScene.c_str(), "--out", o.c_str(), "--no-vtk", "--quiet",
-          "--set", "planning.alignment_tolerance=1e-12", "--set", "planning.bed_search=false",
-          static_cast<char*>(nullptr));
+    std::vector<char*> argv{const_cast<char*>(kCli.c_str())};
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(kCli.c_str(), argv.data());
     _exit(127);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));
   kill(pid, SIGINT);
   int status = 0;
   waitpid(pid, &status, 0);
+  return status;
+}
+}  // namespace
+
+TEST(CliPlan, SigintWritesAnIncompleteReport) {
+  const fs::path out = tmpdir("sigint");
+  // an alignment tolerance no frame meets keeps every target at its 400-frame cap: the plan runs
+  // far longer (~10 s) than the 2.5 s before the signal, on any machine
+  const int status = interrupted_cli({"plan", kScene, "--out", out.string(), "--no-vtk", "--quiet",
+                                      "--set", "planning.alignment_tolerance=1e-12", "--set",
+                                      "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "report.json"));  // complete JSON, not half-written
@@ -150,20 +162,10 @@ TEST(CliPlan, SigintWritesAnIncompleteReport) {
 // variants finished, no temporary file left.
 TEST(CliSweep, SigintWritesAnIncompleteSummary) {
   const fs::path out = tmpdir("sweep_sigint");
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const std::string o = out.string();
-    execl(kCli.c_str(), kCli.c_str(), "sweep", kScene.c_str(), "--out", o.c_str(), "--quiet",
-          "--threads", "1", "--set", "soft_part.material.young_modulus=0.8e6,18e6", "--set",
-          "planning.alignment_tolerance=1e-12", "--set", "planning.bed_search=false",
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
-  kill(pid, SIGINT);
-  int status = 0;
-  waitpid(pid, &status, 0);
+  const int status = interrupted_cli(
+      {"sweep", kScene, "--out", out.string(), "--quiet", "--threads", "1", "--set",
+       "soft_part.material.young_modulus=0.8e6,18e6", "--set", "planning.alignment_tolerance=1e-12",
+       "--set", "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "summary.json"));

@@ -12,16 +12,42 @@
 
 namespace hyplan {
 
+namespace {
+
+// G = YᵀY entry by entry (column dot products): no product temporary or blocking buffer on the heap
+template <class M>
+void gram(const M& Y, Ref<MatX> G) {
+  const Eigen::Index nc = Y.cols();
+  for (Eigen::Index j = 0; j < nc; ++j)
+    for (Eigen::Index i = j; i < nc; ++i) G(i, j) = G(j, i) = Y.col(i).dot(Y.col(j));
+}
+
+}  // namespace
+
 struct CholmodSolver::Impl {
   cholmod_common common{};
   cholmod_factor* L = nullptr;
   // solve2 workspaces: reused between calls, so repeated solves of one size do not allocate
+  // (one set for single right-hand sides, one for blocks: cholmod_solve2 reallocates its
+  // workspaces whenever the column count changes)
   cholmod_dense* X = nullptr;
   cholmod_dense* Y = nullptr;
   cholmod_dense* E = nullptr;
+  cholmod_dense* X1 = nullptr;
+  cholmod_dense* Y1 = nullptr;
+  cholmod_dense* E1 = nullptr;
   int n = -1;
   bool factorized = false;
-  std::vector<int> pattern_outer, pattern_inner;  // lower-triangle pattern analyzed
+  std::vector<int> pattern_outer, pattern_inner;  // pattern of A as given to analyze()
+  // The factor is of S = P A Pᵀ, stored here as one triangle and handed to CHOLMOD with the
+  // natural ordering: cholmod_factorize then reads S in place (simplicial: the upper triangle,
+  // supernodal: the lower one) instead of building a permuted transpose of A per call, which
+  // was the factorization's only heap allocation. perm[k] = row of A that is row k of S.
+  std::vector<int> perm;
+  std::vector<int> s_outer, s_inner, slot;  // slot[k]: index in S of A's k-th entry, −1: unused
+  std::vector<double> s_values;
+  int s_stype = 0;
+  MatX Bp, Bp1;  // permuted right-hand sides (blocks, single columns)
 
   Impl() {
     cholmod_start(&common);
@@ -42,9 +68,8 @@ struct CholmodSolver::Impl {
     cholmod_finish(&common);
   }
   void free_workspaces() {
-    if (X) cholmod_free_dense(&X, &common);
-    if (Y) cholmod_free_dense(&Y, &common);
-    if (E) cholmod_free_dense(&E, &common);
+    for (cholmod_dense** d : {&X, &Y, &E, &X1, &Y1, &E1})
+      if (*d) cholmod_free_dense(d, &common);
   }
 
   // A as a CHOLMOD view without a copy: stype −1 makes CHOLMOD read the lower triangle only
@@ -67,6 +92,67 @@ struct CholmodSolver::Impl {
     s.sorted = 1;
     s.packed = 1;
     return s;
+  }
+
+  cholmod_sparse view_s() {
+    cholmod_sparse v{};
+    v.nrow = v.ncol = static_cast<size_t>(n);
+    v.nzmax = s_inner.size();
+    v.p = s_outer.data();
+    v.i = s_inner.data();
+    v.x = s_values.data();
+    v.stype = s_stype;
+    v.itype = CHOLMOD_INT;
+    v.xtype = CHOLMOD_REAL;
+    v.dtype = CHOLMOD_DOUBLE;
+    v.sorted = 1;
+    v.packed = 1;
+    return v;
+  }
+
+  // The triangle of S = P A Pᵀ (from A's lower triangle) and the slot of every entry of A.
+  void build_permuted(const SpMat& A) {
+    std::vector<int> pinv(n);
+    for (int k = 0; k < n; ++k) pinv[perm[k]] = k;
+    const int* Ap = A.outerIndexPtr();
+    const int* Ai = A.innerIndexPtr();
+    const int nnz = static_cast<int>(A.nonZeros());
+    // column and row of each entry in S (−1 for A's upper triangle)
+    std::vector<int> col(nnz, -1), row(nnz, -1);
+    s_outer.assign(n + 1, 0);
+    for (int j = 0; j < n; ++j)
+      for (int p = Ap[j]; p < Ap[j + 1]; ++p) {
+        if (Ai[p] < j) continue;
+        const int a = pinv[Ai[p]], b = pinv[j];
+        // simplicial (stype +1) keeps the upper triangle, supernodal (−1) the lower one
+        const int lo = std::min(a, b), hi = std::max(a, b);
+        row[p] = s_stype > 0 ? lo : hi;
+        col[p] = s_stype > 0 ? hi : lo;
+        ++s_outer[col[p] + 1];
+      }
+    for (int j = 0; j < n; ++j) s_outer[j + 1] += s_outer[j];
+    // rows sorted within each column: fill column by column in increasing row order
+    std::vector<std::vector<std::pair<int, int>>> cols(n);
+    for (int p = 0; p < nnz; ++p)
+      if (col[p] >= 0) cols[col[p]].emplace_back(row[p], p);
+    s_inner.assign(s_outer[n], 0);
+    slot.assign(nnz, -1);
+    for (int j = 0; j < n; ++j) {
+      std::sort(cols[j].begin(), cols[j].end());
+      int q = s_outer[j];
+      for (const auto& [r, p] : cols[j]) {
+        s_inner[q] = r;
+        slot[p] = q++;
+      }
+    }
+    s_values.assign(s_outer[n], 0.0);
+  }
+
+  void scatter_values(const SpMat& A) {
+    const double* v = A.valuePtr();
+    const int nnz = static_cast<int>(slot.size());
+    for (int p = 0; p < nnz; ++p)
+      if (slot[p] >= 0) s_values[slot[p]] = v[p];
   }
 
   bool same_pattern(const SpMat& A) const {
@@ -103,10 +189,31 @@ void CholmodSolver::analyze(const SpMat& A) {
     Ac.makeCompressed();
     Ap = &Ac;
   }
-  cholmod_sparse s = Impl::view(*Ap);
-  m.L = cholmod_analyze(&s, &m.common);
-  HYPLAN_DEMAND(m.L != nullptr);
   m.n = static_cast<int>(A.rows());
+  // 1. the fill-reducing ordering (CHOLMOD's default methods) and the simplicial/supernodal choice
+  cholmod_sparse s = Impl::view(*Ap);
+  cholmod_factor* L0 = cholmod_analyze(&s, &m.common);
+  HYPLAN_DEMAND(L0 != nullptr);
+  const bool super = L0->is_super;
+  m.perm.assign(static_cast<const int*>(L0->Perm), static_cast<const int*>(L0->Perm) + m.n);
+  cholmod_free_factor(&L0, &m.common);
+  // 2. S = P A Pᵀ, analyzed once more with the natural ordering (P is already a postordered
+  //    fill-reducing ordering, so the symbolic factor is the same as the first one's)
+  m.s_stype = super ? -1 : 1;
+  m.build_permuted(*Ap);
+  const int nmethods = m.common.nmethods, ordering0 = m.common.method[0].ordering;
+  const int postorder = m.common.postorder, supernodal = m.common.supernodal;
+  m.common.nmethods = 1;
+  m.common.method[0].ordering = CHOLMOD_NATURAL;
+  m.common.postorder = 0;
+  m.common.supernodal = super ? CHOLMOD_SUPERNODAL : CHOLMOD_SIMPLICIAL;
+  cholmod_sparse sv = m.view_s();
+  m.L = cholmod_analyze(&sv, &m.common);
+  m.common.nmethods = nmethods;
+  m.common.method[0].ordering = ordering0;
+  m.common.postorder = postorder;
+  m.common.supernodal = supernodal;
+  HYPLAN_DEMAND(m.L != nullptr && m.L->ordering == CHOLMOD_NATURAL);
   m.pattern_outer.assign(Ap->outerIndexPtr(), Ap->outerIndexPtr() + m.n + 1);
   m.pattern_inner.assign(Ap->innerIndexPtr(), Ap->innerIndexPtr() + Ap->nonZeros());
 }
@@ -123,12 +230,15 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
   for (Eigen::Index k = 0; k < A.nonZeros(); ++k)
     if (!std::isfinite(A.valuePtr()[k]))
       return {NumericStatus::not_finite, "matrix entry " + std::to_string(k) + " is not finite"};
-  cholmod_sparse s = Impl::view(A);
+  m.scatter_values(A);
+  cholmod_sparse s = m.view_s();
   m.common.status = CHOLMOD_OK;
   cholmod_factorize(&s, m.L, &m.common);
   if (m.common.status == CHOLMOD_NOT_POSDEF || m.L->minor < m.L->n) {
-    return {NumericStatus::not_spd, "matrix is not positive definite: non-positive pivot at column " +
-                                        std::to_string(m.L->minor) + " of " + std::to_string(m.n)};
+    const size_t k = std::min<size_t>(m.L->minor, static_cast<size_t>(m.n) - 1);
+    return {NumericStatus::not_spd, "matrix is not positive definite: non-positive pivot at row/column " +
+                                        std::to_string(m.perm[k]) + " of " + std::to_string(m.n) +
+                                        " (elimination step " + std::to_string(m.L->minor) + ")"};
   }
   if (m.common.status < CHOLMOD_OK)
     return {NumericStatus::invalid_input, "CHOLMOD error " + std::to_string(m.common.status)};
@@ -151,29 +261,40 @@ void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {
   Impl& m = *impl_;
   HYPLAN_DEMAND(m.factorized);
   HYPLAN_DEMAND(B.rows() == m.n && X.rows() == m.n && X.cols() == B.cols());
-  if (B.cols() == 0) return;
-  // B must be contiguous column-major for the CHOLMOD view
+  const Eigen::Index nc = B.cols();
+  if (nc == 0) return;
+  // S x' = P b with x = Pᵀ x' (the factor is of S = P A Pᵀ)
+  MatX& Bp = nc == 1 ? m.Bp1 : m.Bp;
+  Bp.resize(m.n, nc);
+  for (int k = 0; k < m.n; ++k) Bp.row(k) = B.row(m.perm[k]);
   cholmod_dense b{};
-  MatX Bc;
-  const double* bptr = B.data();
-  if (B.outerStride() != m.n) {
-    Bc = B;
-    bptr = Bc.data();
-  }
   b.nrow = static_cast<size_t>(m.n);
-  b.ncol = static_cast<size_t>(B.cols());
+  b.ncol = static_cast<size_t>(nc);
   b.nzmax = b.nrow * b.ncol;
   b.d = b.nrow;
-  b.x = const_cast<double*>(bptr);
+  b.x = Bp.data();
   b.z = nullptr;
   b.xtype = CHOLMOD_REAL;
   b.dtype = CHOLMOD_DOUBLE;
-  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, &m.X, nullptr, &m.Y, &m.E, &m.common);
-  HYPLAN_DEMAND(m.X != nullptr);
-  const double* xs = static_cast<const double*>(m.X->x);
-  const int ld = static_cast<int>(m.X->d);
-  for (Eigen::Index j = 0; j < B.cols(); ++j)
-    X.col(j) = Eigen::Map<const VecX>(xs + j * ld, m.n);
+  cholmod_dense** Xw = nc == 1 ? &m.X1 : &m.X;
+  cholmod_dense** Yw = nc == 1 ? &m.Y1 : &m.Y;
+  if (!m.L->is_super && *Yw) {
+    // The simplicial solve asks for its workspace Y as max(4, ncol) × n but leaves it labelled
+    // with the column count it last used (1 × n for one right-hand side), so the next call
+    // would free and reallocate it. Restore the label; the storage is the one it allocated.
+    const size_t nr = std::max<size_t>(4, static_cast<size_t>(nc));
+    if ((*Yw)->nzmax >= nr * static_cast<size_t>(m.n)) {
+      (*Yw)->nrow = nr;
+      (*Yw)->ncol = static_cast<size_t>(m.n);
+      (*Yw)->d = nr;
+    }
+  }
+  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, Xw, nullptr, Yw, nc == 1 ? &m.E1 : &m.E, &m.common);
+  HYPLAN_DEMAND(*Xw != nullptr);
+  const double* xs = static_cast<const double*>((*Xw)->x);
+  const Eigen::Index ld = static_cast<Eigen::Index>((*Xw)->d);
+  for (int k = 0; k < m.n; ++k)
+    for (Eigen::Index j = 0; j < nc; ++j) X(m.perm[k], j) = xs[k + j * ld];
 }
 
 void CholmodSolver::solve(ConstRef<VecX> b, Ref<VecX> x) {
@@ -201,25 +322,25 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   const int n = m.n, nc = static_cast<int>(B.cols());
   if (nc == 0) return;
   if (m.L->is_super) {
-    // supernodal factor: Y = L⁻¹ (P B) by two CHOLMOD solves, G = YᵀY
-    m.C = B;
+    // supernodal factor: Y = L⁻¹ (P B) by one CHOLMOD solve, G = YᵀY
+    MatX& Bp = nc == 1 ? m.Bp1 : m.Bp;
+    Bp.resize(n, nc);
+    for (int k = 0; k < n; ++k) Bp.row(k) = B.row(m.perm[k]);
     cholmod_dense b{};
     b.nrow = static_cast<size_t>(n);
     b.ncol = static_cast<size_t>(nc);
     b.nzmax = b.nrow * b.ncol;
     b.d = b.nrow;
-    b.x = m.C.data();
+    b.x = Bp.data();
     b.xtype = CHOLMOD_REAL;
     b.dtype = CHOLMOD_DOUBLE;
-    cholmod_dense* PB = nullptr;
-    cholmod_solve2(CHOLMOD_P, m.L, &b, nullptr, &PB, nullptr, &m.Y, &m.E, &m.common);
-    HYPLAN_DEMAND(PB != nullptr);
-    cholmod_solve2(CHOLMOD_L, m.L, PB, nullptr, &m.X, nullptr, &m.Y, &m.E, &m.common);
-    cholmod_free_dense(&PB, &m.common);
-    HYPLAN_DEMAND(m.X != nullptr);
-    const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>(m.X->x), n, nc,
-                                                            Eigen::OuterStride<>(static_cast<Eigen::Index>(m.X->d)));
-    G.noalias() = Y.transpose() * Y;
+    cholmod_dense** Xw = nc == 1 ? &m.X1 : &m.X;
+    cholmod_solve2(CHOLMOD_L, m.L, &b, nullptr, Xw, nullptr, nc == 1 ? &m.Y1 : &m.Y,
+                   nc == 1 ? &m.E1 : &m.E, &m.common);
+    HYPLAN_DEMAND(*Xw != nullptr);
+    const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>((*Xw)->x), n, nc,
+                                                            Eigen::OuterStride<>(static_cast<Eigen::Index>((*Xw)->d)));
+    gram(Y, G);
     return;
   }
   HYPLAN_DEMAND(m.L->is_ll);
@@ -227,16 +348,16 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   const int* Li = static_cast<const int*>(m.L->i);
   const int* Lnz = static_cast<const int*>(m.L->nz);
   const double* Lx = static_cast<const double*>(m.L->x);
-  const int* perm = static_cast<const int*>(m.L->Perm);
+  const int* perm = m.perm.data();
   // Y = P B, row-major so that one row of L's column update is a contiguous axpy
   m.y.resize(static_cast<size_t>(n) * nc);
   m.active.assign(n, 0);
   m.reached.clear();
+  m.reached.reserve(n);
   using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   Eigen::Map<RowMat> Y(m.y.data(), n, nc);
   for (int k = 0; k < n; ++k) {
-    const int src = perm ? perm[k] : k;
-    Y.row(k) = B.row(src);
+    Y.row(k) = B.row(perm[k]);
     m.active[k] = Y.row(k).cwiseAbs().maxCoeff() > 0;
   }
   // forward substitution L Y = P B; rows the right-hand sides never reach stay zero and are skipped
@@ -252,9 +373,9 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
     }
   }
   const int nr = static_cast<int>(m.reached.size());
-  m.C.resize(nr, nc);
+  if (m.C.rows() != n || m.C.cols() != nc) m.C.resize(n, nc);  // same size every frame: no allocation
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
-  G.noalias() = m.C.transpose() * m.C;
+  gram(m.C.topRows(nr), G);
 }
 
 int CholmodSolver::rows() const { return impl_->n; }

@@ -401,7 +401,10 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
           ws.W.block(k, k, c, c), ws.d0c, ws.types, set.gs, lc_prev);
       guess = gs.lambda;
     }
-    qp::QpccResult r = qp::solve_qpcc(pb, guess, set.qpcc);
+    qp::QpccResult& r = ws.qpcc_result;
+    ws.qpcc_ws.carry_working_set = false;
+    ws.qpcc_ws.solver.set_settings(set.qpcc.qp);
+    qp::solve_qpcc(pb, guess, set.qpcc, ws.qpcc_ws, r);
     // Penetration already present at the start of the frame (linearization error of the last
     // frame, wall relaxation) may not be removable within the force cap and the joint steps: then
     // the frame is asked only not to deepen it (δ_c ≥ δ_begin for penetrating contacts), and as a
@@ -412,7 +415,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
             relax == 1 ? std::max(0.0, -ws.delta_begin(k + j)) : std::max(0.0, -ws.delta0(k + j));
         pb.delta0_c(j) = ws.delta0(k + j) + allowance;
       }
-      r = qp::solve_qpcc(pb, guess, set.qpcc);
+      qp::solve_qpcc(pb, guess, set.qpcc, ws.qpcc_ws, r);
       rep.penetration_relaxed = relax;
     }
     rep.solver = "qpcc";

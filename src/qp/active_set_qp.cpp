@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "hyplan/core/check.hpp"
@@ -29,12 +30,20 @@ enum class GiOutcome { optimal, infeasible, iteration_limit };
 
 }  // namespace
 
-KktResiduals kkt_residuals(const QpProblem& p, ConstRef<VecX> x, ConstRef<VecX> y_A,
-                           ConstRef<VecX> y_x) {
+namespace {
+
+// The residuals with caller-owned scratch for A x and the stationarity vector (no allocation
+// once they have their sizes).
+KktResiduals kkt_residuals_into(const QpProblem& p, ConstRef<VecX> x, ConstRef<VecX> y_A,
+                                ConstRef<VecX> y_x, VecX& Ax, VecX& st) {
   KktResiduals k;
-  const VecX Ax = p.A * x;
-  VecX st = p.H * x + p.g - y_x;
-  if (p.m() > 0) st -= p.A.transpose() * y_A;
+  Ax.resize(p.m());
+  Ax.noalias() = p.A * x;
+  st.resize(p.n());
+  st.noalias() = p.H * x;
+  st += p.g;
+  st -= y_x;
+  if (p.m() > 0) st.noalias() -= p.A.transpose() * y_A;
   k.stationarity = st.size() ? st.lpNorm<Eigen::Infinity>() : 0.0;
   auto one = [&k](double v, double lo, double hi, double y) {
     if (std::isfinite(lo)) k.primal_feasibility = std::max(k.primal_feasibility, lo - v);
@@ -51,6 +60,14 @@ KktResiduals kkt_residuals(const QpProblem& p, ConstRef<VecX> x, ConstRef<VecX> 
   for (int i = 0; i < p.m(); ++i) one(Ax(i), p.lbA(i), p.ubA(i), y_A(i));
   for (int j = 0; j < p.n(); ++j) one(x(j), p.lb(j), p.ub(j), y_x(j));
   return k;
+}
+
+}  // namespace
+
+KktResiduals kkt_residuals(const QpProblem& p, ConstRef<VecX> x, ConstRef<VecX> y_A,
+                           ConstRef<VecX> y_x) {
+  VecX Ax, st;
+  return kkt_residuals_into(p, x, y_A, y_x, Ax, st);
 }
 
 // -------------------------------------------------------------------------------------------
@@ -84,8 +101,16 @@ struct ActiveSetQp::Impl {
   bool infeasible_input = false;
   std::string cause;
 
-  // scratch
+  // scratch (sized by solve(); the frame loop reuses it, so a solve of an unchanged size does
+  // not allocate)
   VecX d, z, r, Ax, wy, wjg;
+  VecX Hx, kkt_Ax, kkt_st, anchor, gk, step, Ad;
+  MatX Hr;
+  WorkingSet guess;
+  char cause_buf[160];
+
+  Impl() { cause.reserve(sizeof cause_buf); }
+  void set_cause(const char* text) { cause.assign(text); }
 
   double lower(int id) const { return id < m ? p.lbA(id) : p.lb(id - m); }
   double upper(int id) const { return id < m ? p.ubA(id) : p.ub(id - m); }
@@ -227,8 +252,9 @@ struct ActiveSetQp::Impl {
           ignored[id] = 1;  // redundant: dependent on the working set and satisfied
           return GiOutcome::optimal;
         }
-        cause = "constraint " + std::to_string(id) +
-                " cannot be satisfied together with the working set (infeasible)";
+        std::snprintf(cause_buf, sizeof cause_buf,
+                      "constraint %d cannot be satisfied together with the working set (infeasible)", id);
+        set_cause(cause_buf);
         return GiOutcome::infeasible;
       }
       ++iterations;
@@ -308,7 +334,8 @@ struct ActiveSetQp::Impl {
   }
 
   void reset_factor() {
-    J = llt.matrixU().solve(MatX::Identity(n, n));  // L⁻ᵀ = U⁻¹ with U = Lᵀ
+    J.setIdentity(n, n);  // L⁻ᵀ = U⁻¹ with U = Lᵀ
+    llt.matrixU().solveInPlace(J);
     R.setZero(n, n);
     q = 0;
     ws.clear();
@@ -322,8 +349,7 @@ struct ActiveSetQp::Impl {
     std::fill(in_ws.begin(), in_ws.end(), 0);
   }
 
-  WorkingSet working_set() const {
-    WorkingSet w;
+  void working_set(WorkingSet& w) const {
     w.rows.assign(m, 0);
     w.bounds.assign(n, 0);
     for (const Entry& e : ws) {
@@ -331,17 +357,18 @@ struct ActiveSetQp::Impl {
       if (e.id < m) w.rows[e.id] = s;
       else w.bounds[e.id - m] = s;
     }
-    return w;
   }
 
   // Is d a direction of unbounded descent: H d ≈ 0, gᵀd < 0, feasible for all t ≥ 0?
-  bool recession_direction(const VecX& dir) const {
+  bool recession_direction(const VecX& dir) {
     const double dn = dir.lpNorm<Eigen::Infinity>();
     if (dn == 0.0) return false;
     const double hn = std::max(1.0, p.H.cwiseAbs().rowwise().sum().maxCoeff());
-    if ((p.H * dir).lpNorm<Eigen::Infinity>() > 1e-9 * hn * dn) return false;
+    Hx.noalias() = p.H * dir;
+    if (Hx.lpNorm<Eigen::Infinity>() > 1e-9 * hn * dn) return false;
     if (p.g.dot(dir) >= -1e-12 * std::max(1.0, p.g.lpNorm<Eigen::Infinity>()) * dn) return false;
-    const VecX Ad = p.A * dir;
+    Ad.resize(m);
+    Ad.noalias() = p.A * dir;
     auto ok = [&](double v, double lo, double hi, double nrm) {
       const double t = 1e-9 * nrm * dn;
       if (std::isfinite(lo) && v < -t) return false;
@@ -355,86 +382,86 @@ struct ActiveSetQp::Impl {
     return true;
   }
 
-  QpResult finish(QpStatus status) {
-    QpResult res;
+  void finish(QpStatus status, int outer_iterations, QpResult& res) {
     res.status = status;
     res.iterations = iterations;
+    res.outer_iterations = outer_iterations;
     res.x = x;
-    res.y_A = VecX::Zero(m);
-    res.y_x = VecX::Zero(n);
+    res.y_A.setZero(m);
+    res.y_x.setZero(n);
     for (int i = 0; i < q; ++i) {
       const double y = ws[i].sign * u(i);
       if (ws[i].id < m) res.y_A(ws[i].id) = y;
       else res.y_x(ws[i].id - m) = y;
     }
-    res.objective = 0.5 * x.dot(p.H * x) + p.g.dot(x);
-    res.kkt = kkt_residuals(p, res.x, res.y_A, res.y_x);
-    res.working_set = working_set();
+    Hx.noalias() = p.H * x;
+    res.objective = 0.5 * x.dot(Hx) + p.g.dot(x);
+    res.kkt = kkt_residuals_into(p, res.x, res.y_A, res.y_x, kkt_Ax, kkt_st);
+    working_set(res.working_set);
     res.regularized = regularized;
-    res.cause = cause;
-    return res;
+    res.cause.assign(cause);
   }
 
-  // The proximal-point outer loop (a single pass when H ≻ 0).
-  QpResult outer(const QpSettings& st, const std::optional<VecX>& anchor0) {
+  // The proximal-point outer loop (a single pass when H ≻ 0). anchor0: the first proximal anchor
+  // (null: 0).
+  void outer(const QpSettings& st, const VecX* anchor0, QpResult& res) {
     iterations = 0;
     cause.clear();
     max_iterations = st.max_iterations > 0 ? st.max_iterations : 50 * (n + m) + 5000;
     if (infeasible_input) {
-      x = VecX::Zero(n);
-      return finish(QpStatus::infeasible);
+      x.setZero(n);
+      finish(QpStatus::infeasible, 0, res);
+      return;
     }
-    VecX anchor = anchor0 ? *anchor0 : VecX::Zero(n);
-    VecX gk = regularized ? VecX(p.g - rho * anchor) : p.g;
+    if (anchor0) anchor = *anchor0;
+    else anchor.setZero(n);
+    gk = p.g;
+    if (regularized) gk -= rho * anchor;
     int outer_it = 0;
     double prev_step = kInf;
     for (;;) {
       ++outer_it;
       const GiOutcome o = run(gk, st);
       if (o != GiOutcome::optimal) {
-        QpResult res = finish(o == GiOutcome::infeasible ? QpStatus::infeasible
-                                                          : QpStatus::max_iterations);
-        if (o == GiOutcome::iteration_limit) res.cause = "iteration cap reached";
-        res.outer_iterations = outer_it;
-        return res;
+        if (o == GiOutcome::iteration_limit) set_cause("iteration cap reached");
+        finish(o == GiOutcome::infeasible ? QpStatus::infeasible : QpStatus::max_iterations,
+               outer_it, res);
+        return;
       }
       if (!regularized) break;
-      const VecX step = x - anchor;
+      step = x - anchor;
       const double sn = step.lpNorm<Eigen::Infinity>();
       // converged: the step is negligible, or the stationarity residual of the original
       // problem, ρ‖x_{k+1} − x_k‖, is at rounding level (x itself carries cond(H+ρI)·eps noise)
       if (sn <= st.prox_step_tol * std::max(1.0, x.lpNorm<Eigen::Infinity>())) break;
-      const double gscale = std::max({1.0, p.g.lpNorm<Eigen::Infinity>(),
-                                      (p.H * x).lpNorm<Eigen::Infinity>()});
+      Hx.noalias() = p.H * x;
+      const double gscale = std::max({1.0, p.g.lpNorm<Eigen::Infinity>(), Hx.lpNorm<Eigen::Infinity>()});
       if (rho * sn <= st.prox_stationarity_tol * gscale) break;
       if (outer_it >= 3 && sn >= 0.5 * prev_step && recession_direction(step)) {
-        cause = "unbounded: recession direction with zero curvature and descent found";
-        QpResult res = finish(QpStatus::unbounded);
-        res.outer_iterations = outer_it;
-        return res;
+        set_cause("unbounded: recession direction with zero curvature and descent found");
+        finish(QpStatus::unbounded, outer_it, res);
+        return;
       }
       if (outer_it >= st.max_outer_iterations || !x.allFinite() ||
           x.lpNorm<Eigen::Infinity>() > 1e30) {
         const bool blow = !x.allFinite() || x.lpNorm<Eigen::Infinity>() > 1e30;
-        cause = blow ? "iterates diverge (probably unbounded, not certified)"
-                     : "proximal outer-iteration cap reached";
-        QpResult res = finish(QpStatus::max_iterations);
-        res.outer_iterations = outer_it;
-        return res;
+        set_cause(blow ? "iterates diverge (probably unbounded, not certified)"
+                       : "proximal outer-iteration cap reached");
+        finish(QpStatus::max_iterations, outer_it, res);
+        return;
       }
       prev_step = sn;
       anchor = x;
-      gk = p.g - rho * anchor;
+      gk = p.g;
+      gk -= rho * anchor;
     }
-    QpResult res = finish(QpStatus::optimal);
-    res.outer_iterations = outer_it;
-    return res;
+    finish(QpStatus::optimal, outer_it, res);
   }
 };
 
 namespace {
 
-void validate_bounds(const VecX& lo, const VecX& hi, const char* name_lo, const char* name_hi) {
+void validate_bounds(ConstRef<VecX> lo, ConstRef<VecX> hi, const char* name_lo, const char* name_hi) {
   for (Eigen::Index i = 0; i < lo.size(); ++i) {
     HYPLAN_THROW_UNLESS(!std::isnan(lo(i)) && !std::isnan(hi(i)),
                         name_lo << "/" << name_hi << "[" << i << "]: expected a number, got NaN");
@@ -477,15 +504,24 @@ ActiveSetQp::ActiveSetQp(ActiveSetQp&&) noexcept = default;
 ActiveSetQp& ActiveSetQp::operator=(ActiveSetQp&&) noexcept = default;
 
 QpResult ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm) {
+  QpResult res;
+  solve(problem, warm, res);
+  return res;
+}
+
+void ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm, QpResult& result) {
   validate(problem);
   Impl& s = *impl_;
   s.p = problem;
   if (s.p.A.rows() == 0) s.p.A.resize(0, problem.n());
   s.n = problem.n();
   s.m = problem.m();
-  s.rownorm = s.m > 0 ? VecX(s.p.A.rowwise().norm()) : VecX();
+  s.rownorm.resize(s.m);
+  for (int i = 0; i < s.m; ++i) s.rownorm(i) = s.p.A.row(i).norm();
   s.in_ws.assign(s.m + s.n, 0);
   s.ignored.assign(s.m + s.n, 0);
+  s.ws.reserve(s.m + s.n);
+  s.adds_since_refresh = 0;
   s.infeasible_input = false;
   for (int i = 0; i < s.m; ++i)  // an empty row must hold 0 within its bounds
     if (s.rownorm(i) == 0.0 && (s.p.lbA(i) > 0.0 || s.p.ubA(i) < 0.0)) s.infeasible_input = true;
@@ -504,55 +540,58 @@ QpResult ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm) {
   if (!(hdiag > 0)) hdiag = 1.0;
   s.llt.compute(s.p.H);
   bool pd = s.llt.info() == Eigen::Success;
-  if (pd && s.n > 0) {
-    const VecX piv = MatX(s.llt.matrixL()).diagonal();
-    pd = piv.cwiseAbs2().minCoeff() >= 1e-9 * hdiag;
-  }
+  if (pd && s.n > 0) pd = s.llt.matrixLLT().diagonal().cwiseAbs2().minCoeff() >= 1e-9 * hdiag;
   s.regularized = !pd;
   s.rho = 0;
   if (!pd) {
     s.rho = settings_.prox_rho > 0 ? settings_.prox_rho : 1e-7 * hdiag;
-    MatX Hr = s.p.H;
-    Hr.diagonal().array() += s.rho;
-    s.llt.compute(Hr);
+    s.Hr = s.p.H;
+    s.Hr.diagonal().array() += s.rho;
+    s.llt.compute(s.Hr);
     HYPLAN_THROW_UNLESS(s.llt.info() == Eigen::Success,
                         "QP: H expected positive semidefinite; Cholesky of H + rho I failed");
   }
   s.reset_factor();
-  s.x = VecX::Zero(s.n);
+  s.x.setZero(s.n);
 
   // guessed working set: given, or the constraints active at the given x
-  WorkingSet guess;
+  const WorkingSet* guess = nullptr;
   if (warm.working_set) {
-    guess = *warm.working_set;
+    guess = &*warm.working_set;
   } else if (warm.x) {
-    guess.rows.assign(s.m, 0);
-    guess.bounds.assign(s.n, 0);
-    const VecX Ax = s.p.A * *warm.x;
+    s.guess.rows.assign(s.m, 0);
+    s.guess.bounds.assign(s.n, 0);
+    s.Ax.noalias() = s.p.A * *warm.x;
     auto side = [&](double v, double lo, double hi) -> std::int8_t {
       if (std::isfinite(lo) && std::abs(v - lo) <= s.feas_tol(lo, 1e-9)) return 1;
       if (std::isfinite(hi) && std::abs(v - hi) <= s.feas_tol(hi, 1e-9)) return -1;
       return 0;
     };
-    for (int i = 0; i < s.m; ++i) guess.rows[i] = side(Ax(i), s.p.lbA(i), s.p.ubA(i));
-    for (int j = 0; j < s.n; ++j) guess.bounds[j] = side((*warm.x)(j), s.p.lb(j), s.p.ub(j));
+    for (int i = 0; i < s.m; ++i) s.guess.rows[i] = side(s.Ax(i), s.p.lbA(i), s.p.ubA(i));
+    for (int j = 0; j < s.n; ++j) s.guess.bounds[j] = side((*warm.x)(j), s.p.lb(j), s.p.ub(j));
+    guess = &s.guess;
   }
-  if (!guess.rows.empty() || !guess.bounds.empty()) {
+  if (guess && (!guess->rows.empty() || !guess->bounds.empty())) {
     for (int pass = 0; pass < 2; ++pass)  // equalities first
       for (int id = 0; id < s.m + s.n; ++id) {
-        const int sg = id < s.m ? guess.rows[id] : guess.bounds[id - s.m];
+        const int sg = id < s.m ? guess->rows[id] : guess->bounds[id - s.m];
         if (sg == 0 || (pass == 0) != s.is_eq(id)) continue;
         if (!std::isfinite(s.bound(id, sg))) continue;
         s.push_without_step(id, sg, settings_.dependence_tol);
       }
   }
-  std::optional<VecX> anchor;
-  if (warm.x) anchor = *warm.x;
-  return s.outer(settings_, anchor);
+  s.outer(settings_, warm.x ? &*warm.x : nullptr, result);
 }
 
 QpResult ActiveSetQp::hot_start(ConstRef<VecX> g, ConstRef<VecX> lbA, ConstRef<VecX> ubA,
                                 ConstRef<VecX> lb, ConstRef<VecX> ub) {
+  QpResult res;
+  hot_start(g, lbA, ubA, lb, ub, res);
+  return res;
+}
+
+void ActiveSetQp::hot_start(ConstRef<VecX> g, ConstRef<VecX> lbA, ConstRef<VecX> ubA,
+                            ConstRef<VecX> lb, ConstRef<VecX> ub, QpResult& result) {
   Impl& s = *impl_;
   HYPLAN_THROW_UNLESS(s.J.rows() == s.n && s.n > 0, "QP hot start: no previous solve");
   HYPLAN_THROW_UNLESS(g.size() == s.n && lb.size() == s.n && ub.size() == s.n &&
@@ -570,9 +609,8 @@ QpResult ActiveSetQp::hot_start(ConstRef<VecX> g, ConstRef<VecX> lbA, ConstRef<V
   s.infeasible_input = false;
   for (int i = 0; i < s.m; ++i)
     if (s.rownorm(i) == 0.0 && (s.p.lbA(i) > 0.0 || s.p.ubA(i) < 0.0)) s.infeasible_input = true;
-  std::optional<VecX> anchor;
-  if (s.regularized) anchor = s.x;
-  return s.outer(settings_, anchor);
+  // semidefinite H: the proximal iteration continues from the last point (outer copies it)
+  s.outer(settings_, s.regularized ? &s.x : nullptr, result);
 }
 
 QpResult solve_qp(const QpProblem& problem, const QpSettings& settings, const QpWarmStart& warm) {

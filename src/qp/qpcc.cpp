@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <set>
+#include <cstring>
 #include <string>
 
 #include "hyplan/core/check.hpp"
@@ -24,10 +24,6 @@ const char* to_string(QpccStop s) {
 
 namespace {
 
-
-double inf_norm(const MatX& M) {
-  return M.size() ? M.cwiseAbs().rowwise().sum().maxCoeff() : 0.0;
-}
 
 void validate(const QpccProblem& p) {
   const int k = p.k(), c = p.c(), nl = k + c;
@@ -65,27 +61,39 @@ struct Structure {
   QpProblem qp;
   double constant = 0;  // ‖δ⁰_e‖²
   VecX row_norm_c;
+  MatX Q, WtW;          // scratch of build()
 };
 
-Structure build(const QpccProblem& p) {
+template <class M>
+double inf_norm_of(const M& X) {
+  return X.size() ? X.cwiseAbs().rowwise().sum().maxCoeff() : 0.0;
+}
+
+// Fills s (reusing its storage: no allocation when the sizes are those of the last call).
+void build(const QpccProblem& p, Structure& s) {
   const int k = p.k(), c = p.c(), nl = k + c;
-  Structure s;
-  MatX Q = p.W_e.transpose() * p.W_e;
+  MatX& Q = s.Q;
+  Q.resize(nl, nl);
+  Q.noalias() = p.W_e.transpose() * p.W_e;
   if (k > 0 && p.epsilon > 0) {
-    const MatX Waa = p.W_a.leftCols(k);
-    const double na = inf_norm(Waa);
+    const auto Waa = p.W_a.leftCols(k);
+    const double na = inf_norm_of(Waa);
     if (na > 0) {
       // DESIGN §2b: ε (‖W_eᵀW_e‖∞ / ‖W_aa‖∞) W_aa in the λ_a block
       const int rs = p.energy_scale_rows < 0 ? static_cast<int>(p.W_e.rows())
                                              : std::min<int>(p.energy_scale_rows, p.W_e.rows());
-      const MatX We = p.W_e.topRows(rs);
-      const double ne = inf_norm(MatX(We.transpose() * We));
+      const auto We = p.W_e.topRows(rs);
+      s.WtW.resize(nl, nl);
+      s.WtW.noalias() = We.transpose() * We;
+      const double ne = inf_norm_of(s.WtW);
       const double scale = p.epsilon * (ne > 0 ? ne / na : 1.0);
       Q.topLeftCorner(k, k) += scale * 0.5 * (Waa + Waa.transpose());
     }
   }
   s.qp.H = 2.0 * Q;
-  s.qp.g = 2.0 * p.W_e.transpose() * p.delta0_e;
+  s.qp.g.resize(nl);
+  s.qp.g.noalias() = p.W_e.transpose() * p.delta0_e;
+  s.qp.g *= 2.0;
   s.constant = p.delta0_e.squaredNorm();
   s.qp.A.setZero(c + k + 1, nl);
   s.qp.A.topRows(c) = p.W_c;
@@ -93,14 +101,14 @@ Structure build(const QpccProblem& p) {
   s.qp.A.row(c + k).tail(c).setOnes();
   s.qp.lbA.resize(c + k + 1);
   s.qp.ubA.resize(c + k + 1);
-  s.qp.lb = VecX::Constant(nl, -kInf);
-  s.qp.ub = VecX::Constant(nl, kInf);
+  s.qp.lb.setConstant(nl, -kInf);
+  s.qp.ub.setConstant(nl, kInf);
   for (int i = 0; i < k; ++i) {
     s.qp.lbA(c + i) = p.delta_a_lo(i) - p.delta0_a(i);
     s.qp.ubA(c + i) = p.delta_a_hi(i) - p.delta0_a(i);
   }
-  s.row_norm_c = c ? VecX(p.W_c.rowwise().norm()) : VecX();
-  return s;
+  s.row_norm_c.resize(c);
+  for (int j = 0; j < c; ++j) s.row_norm_c(j) = p.W_c.row(j).norm();
 }
 
 // bounds of one branch
@@ -118,37 +126,67 @@ void set_branch(const QpccProblem& p, const std::vector<char>& active, QpProblem
   qp.ubA(c + k) = p.F_max;
 }
 
-std::string key(const std::vector<char>& active) {
-  std::string s(active.size(), '0');
-  for (size_t j = 0; j < active.size(); ++j) s[j] = active[j] ? '1' : '0';
-  return s;
-}
+// The visited branches, one byte per contact, back to back (a frame visits a few dozen at most:
+// a linear search is cheaper than hashing and needs no allocation once the capacity is there).
+struct VisitedBranches {
+  std::vector<char> flat;
+  int c = 0, count = 0;
+  void clear(int contacts) {
+    c = contacts;
+    count = 0;
+    flat.clear();
+  }
+  bool contains(const std::vector<char>& active) const {
+    for (int b = 0; b < count; ++b)
+      if (c == 0 || std::memcmp(flat.data() + static_cast<size_t>(b) * c, active.data(), c) == 0) return true;
+    return false;
+  }
+  void insert(const std::vector<char>& active) {
+    if (contains(active)) return;
+    flat.insert(flat.end(), active.begin(), active.end());
+    ++count;
+  }
+};
 
-void fill(const QpccProblem& p, const Structure& st, const VecX& lambda, QpccResult& r) {
+// The violation of paper eq. 14's constraints at λ, with caller-owned scratch for δ_c and δ_a.
+double violation_into(const QpccProblem& p, ConstRef<VecX> lambda, VecX& dc, VecX& da);
+
+void fill(const QpccProblem& p, const Structure& st, const VecX& lambda, QpccResult& r, VecX& Hx,
+          VecX& dc, VecX& da) {
   r.lambda = lambda;
-  r.delta_e = p.W_e * lambda + p.delta0_e;
-  r.delta_a = p.W_a * lambda + p.delta0_a;
-  r.delta_c = p.W_c * lambda + p.delta0_c;
-  r.objective = 0.5 * lambda.dot(st.qp.H * lambda) + st.qp.g.dot(lambda) + st.constant;
+  r.delta_e.resize(p.W_e.rows());
+  r.delta_e.noalias() = p.W_e * lambda;
+  r.delta_e += p.delta0_e;
+  r.delta_a.resize(p.k());
+  r.delta_a.noalias() = p.W_a * lambda;
+  r.delta_a += p.delta0_a;
+  r.delta_c.resize(p.c());
+  r.delta_c.noalias() = p.W_c * lambda;
+  r.delta_c += p.delta0_c;
+  Hx.resize(lambda.size());
+  Hx.noalias() = st.qp.H * lambda;
+  r.objective = 0.5 * lambda.dot(Hx) + st.qp.g.dot(lambda) + st.constant;
   r.effector_error = r.delta_e.norm();
-  r.max_violation = qpcc_violation(p, lambda);
+  r.max_violation = violation_into(p, lambda, dc, da);
 }
 
 // Is the violation small enough to call λ feasible (scaled like the QP's feasibility test)?
-bool feasible_point(const QpccProblem& p, const VecX& lambda) {
+bool feasible_point(const QpccProblem& p, const VecX& lambda, VecX& dc, VecX& da) {
   const double scale = std::max({1.0, p.delta0_c.size() ? p.delta0_c.lpNorm<Eigen::Infinity>() : 0.0,
                                  std::isfinite(p.F_max) ? p.F_max : 0.0,
                                  lambda.size() ? lambda.lpNorm<Eigen::Infinity>() : 0.0});
-  return qpcc_violation(p, lambda) <= 1e-8 * scale;
+  return violation_into(p, lambda, dc, da) <= 1e-8 * scale;
 }
 
-}  // namespace
-
-double qpcc_violation(const QpccProblem& p, ConstRef<VecX> lambda) {
+double violation_into(const QpccProblem& p, ConstRef<VecX> lambda, VecX& dc, VecX& da) {
   const int k = p.k(), c = p.c();
   HYPLAN_THROW_UNLESS(lambda.size() == k + c, "QPCC: lambda expected size " << k + c);
-  const VecX dc = p.W_c * lambda + p.delta0_c;
-  const VecX da = p.W_a * lambda + p.delta0_a;
+  dc.resize(c);
+  dc.noalias() = p.W_c * lambda;
+  dc += p.delta0_c;
+  da.resize(k);
+  da.noalias() = p.W_a * lambda;
+  da += p.delta0_a;
   double v = 0;
   double sum = 0;
   for (int j = 0; j < c; ++j) {
@@ -164,13 +202,38 @@ double qpcc_violation(const QpccProblem& p, ConstRef<VecX> lambda) {
   return std::max(v, 0.0);
 }
 
+}  // namespace
+
+double qpcc_violation(const QpccProblem& p, ConstRef<VecX> lambda) {
+  VecX dc, da;
+  return violation_into(p, lambda, dc, da);
+}
+
+struct QpccWorkspace::Scratch {
+  Structure st;
+  QpResult cur, trial, rel;
+  VecX best, Hx, dc, da;
+  std::vector<char> active, next, best_active, alt;
+  WorkingSet best_ws;
+  VisitedBranches visited;
+  std::vector<std::pair<double, int>> want;
+  QpWarmStart warm;
+};
+
+QpccWorkspace::QpccWorkspace() : QpccWorkspace(QpSettings{}) {}
+QpccWorkspace::QpccWorkspace(const QpSettings& qp) : solver(qp), scratch(std::make_unique<Scratch>()) {}
+QpccWorkspace::~QpccWorkspace() = default;
+QpccWorkspace::QpccWorkspace(QpccWorkspace&&) noexcept = default;
+QpccWorkspace& QpccWorkspace::operator=(QpccWorkspace&&) noexcept = default;
+
 QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>& active,
                              const QpccSettings& settings) {
   validate(problem);
   HYPLAN_THROW_UNLESS(static_cast<int>(active.size()) == problem.c(),
                       "QPCC: branch expected " << problem.c() << " entries, got "
                                                << active.size());
-  Structure st = build(problem);
+  Structure st;
+  build(problem, st);
   set_branch(problem, active, st.qp);
   const QpResult qr = solve_qp(st.qp, settings.qp);
   QpccResult r;
@@ -178,8 +241,9 @@ QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>
   r.branches_solved = 1;
   r.qp_iterations = qr.iterations;
   r.qp_outer_iterations = qr.outer_iterations;
-  fill(problem, st, qr.x, r);
-  r.feasible = qr.status == QpStatus::optimal && feasible_point(problem, qr.x);
+  VecX Hx, dc, da;
+  fill(problem, st, qr.x, r, Hx, dc, da);
+  r.feasible = qr.status == QpStatus::optimal && feasible_point(problem, qr.x, dc, da);
   r.stop = qr.status == QpStatus::optimal     ? QpccStop::converged
            : qr.status == QpStatus::infeasible ? QpccStop::infeasible
                                                : QpccStop::qp_failure;
@@ -191,64 +255,89 @@ QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>
 
 QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                       const QpccSettings& settings) {
-  QpccWorkspace ws{ActiveSetQp(settings.qp), std::nullopt, -1, -1};
-  return solve_qpcc(problem, lambda_c_guess, settings, ws);
+  QpccWorkspace ws(settings.qp);
+  QpccResult out;
+  solve_qpcc(problem, lambda_c_guess, settings, ws, out);
+  return out;
 }
 
 QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                       const QpccSettings& settings, QpccWorkspace& workspace) {
+  QpccResult out;
+  solve_qpcc(problem, lambda_c_guess, settings, workspace, out);
+  return out;
+}
+
+void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
+                const QpccSettings& settings, QpccWorkspace& workspace, QpccResult& out) {
   validate(problem);
   const int k = problem.k(), c = problem.c();
   HYPLAN_THROW_UNLESS(lambda_c_guess.size() == c && lambda_c_guess.allFinite(),
                       "QPCC: initial contact forces expected " << c << " finite entries, got "
                                                                << lambda_c_guess.size());
-  Structure st = build(problem);
+  if (!workspace.scratch) workspace.scratch = std::make_unique<QpccWorkspace::Scratch>();
+  QpccWorkspace::Scratch& w = *workspace.scratch;
+  Structure& st = w.st;
+  build(problem, st);
   ActiveSetQp& solver = workspace.solver;
-  if (workspace.k != k || workspace.c != c) workspace.working_set.reset();
+  if (workspace.k != k || workspace.c != c || !workspace.carry_working_set) workspace.working_set.reset();
   bool first = true;
-  WorkingSet best_ws;
-  std::set<std::string> visited;
-  QpccResult out;
+  w.visited.clear(c);
+  // the result is reset field by field (its vectors keep their storage)
+  out.stop = QpccStop::infeasible;
+  out.feasible = false;
+  out.goal_reached = false;
+  out.pivots = out.branches_solved = out.qp_iterations = out.qp_outer_iterations = 0;
+  out.objective = out.effector_error = out.max_violation = 0;
+  out.cause.clear();
   bool have_best = false;
-  VecX best;
-  std::vector<char> best_active;
   double best_obj = kInf;
 
-  // solve one branch; the solver keeps H, A and hot-starts from the previous branch
-  auto solve_branch = [&](const std::vector<char>& active) {
+  // solve one branch into r; the solver keeps H, A and hot-starts from the previous branch
+  auto solve_branch = [&](const std::vector<char>& active, QpResult& r) {
     set_branch(problem, active, st.qp);
-    visited.insert(key(active));
+    w.visited.insert(active);
     ++out.branches_solved;
-    QpWarmStart warm;
-    if (first && workspace.working_set) warm.working_set = workspace.working_set;
-    QpResult r = first ? solver.solve(st.qp, warm)
-                       : solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
+    if (first) {
+      if (workspace.working_set) {
+        w.warm.working_set = workspace.working_set;
+        solver.solve(st.qp, w.warm, r);
+      } else {
+        w.warm.working_set.reset();
+        w.warm.x.reset();
+        solver.solve(st.qp, w.warm, r);
+      }
+    } else {
+      solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub, r);
+    }
     first = false;
     out.qp_iterations += r.iterations;
     out.qp_outer_iterations += r.outer_iterations;
-    if (r.status == QpStatus::optimal && feasible_point(problem, r.x)) {
-      const double obj = 0.5 * r.x.dot(st.qp.H * r.x) + st.qp.g.dot(r.x) + st.constant;
+    if (r.status == QpStatus::optimal && feasible_point(problem, r.x, w.dc, w.da)) {
+      w.Hx.noalias() = st.qp.H * r.x;
+      const double obj = 0.5 * r.x.dot(w.Hx) + st.qp.g.dot(r.x) + st.constant;
       if (obj < best_obj) {
         best_obj = obj;
-        best = r.x;
-        best_active = active;
-        best_ws = r.working_set;
+        w.best = r.x;
+        w.best_active = active;
+        w.best_ws = r.working_set;
         have_best = true;
       }
     }
-    return r;
   };
 
   // starting branch from the guess; fallbacks all-active, all-inactive if it is infeasible
-  std::vector<char> active(c);
+  std::vector<char>& active = w.active;
+  active.resize(c);
   for (int j = 0; j < c; ++j) active[j] = lambda_c_guess(j) > 0 ? 1 : 0;
-  QpResult cur = solve_branch(active);
+  QpResult& cur = w.cur;
+  solve_branch(active, cur);
   bool relaxation_infeasible = false;
   if (cur.status == QpStatus::infeasible && c > 0) {
     // fallbacks: (1) the penetrating contacts active; (2) from the convex relaxation (both
     // λ_c ≥ 0 and δ_c ≥ 0, no complementarity; every branch lies inside it, so if it is
     // infeasible so is the QPCC): active where the force does more than the gap;
-    // (3) all active, (4) all inactive
+    // (3) all active, (4) all inactive. (This path allocates; it is not the steady state.)
     std::vector<std::vector<char>> alts;
     std::vector<char> pen(c);
     for (int j = 0; j < c; ++j) pen[j] = problem.delta0_c(j) < 0 ? 1 : 0;
@@ -256,7 +345,8 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     set_branch(problem, std::vector<char>(c, 1), st.qp);
     for (int j = 0; j < c; ++j) st.qp.ubA(j) = kInf;  // δ_c ≥ 0 and λ_c ≥ 0
     st.qp.lbA(c + k) = -kInf;  // the all-inactive branch has no F_min
-    const QpResult rel = solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub);
+    QpResult& rel = w.rel;
+    solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub, rel);
     out.qp_iterations += rel.iterations;
     if (rel.status == QpStatus::infeasible) {
       relaxation_infeasible = true;
@@ -272,9 +362,9 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     alts.emplace_back(c, 0);
     for (const auto& alt : alts) {
       if (relaxation_infeasible || cur.status != QpStatus::infeasible) break;
-      if (visited.count(key(alt))) continue;
+      if (w.visited.contains(alt)) continue;
       active = alt;
-      cur = solve_branch(active);
+      solve_branch(active, cur);
     }
   }
   if (cur.status != QpStatus::optimal) {
@@ -284,18 +374,21 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                     : "starting branch and fallbacks: " + std::string(to_string(cur.status)) +
                           (cur.cause.empty() ? "" : " (" + cur.cause + ")");
   } else {
+    std::vector<std::pair<double, int>>& want = w.want;
+    std::vector<char>& next = w.next;
+    QpResult& trial = w.trial;
     for (;;) {
       // contacts that want to change, by violation
+      w.Hx.noalias() = st.qp.H * cur.x;
       const double gscale =
-          std::max({1e-300, st.qp.g.lpNorm<Eigen::Infinity>(),
-                    (st.qp.H * cur.x).lpNorm<Eigen::Infinity>()});
+          std::max({1e-300, st.qp.g.lpNorm<Eigen::Infinity>(), w.Hx.lpNorm<Eigen::Infinity>()});
       const double tol = settings.multiplier_tol * gscale;
       const double lam_tol =
           settings.contact_tol * std::max(1.0, cur.x.tail(c).lpNorm<Eigen::Infinity>());
       const double gap_tol = settings.contact_tol *
                                  std::max(1.0, problem.delta0_c.lpNorm<Eigen::Infinity>()) +
                              10 * settings.qp.feasibility_tol;
-      std::vector<std::pair<double, int>> want;
+      want.clear();
       for (int j = 0; j < c; ++j) {
         if (active[j]) {
           // active with λ_j ≈ 0: multiplier of δ_j = 0 at its upper side says "open"
@@ -321,20 +414,20 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
       std::sort(want.begin(), want.end(), [](auto& a, auto& b) { return a.first > b.first; });
       bool moved = false, any_new = false;
       for (const auto& [v, j] : want) {
-        std::vector<char> next = active;
+        next = active;
         next[j] = !next[j];
-        if (visited.count(key(next))) continue;
+        if (w.visited.contains(next)) continue;
         any_new = true;
-        QpResult r = solve_branch(next);
-        if (r.status == QpStatus::optimal) {
-          active = next;
-          cur = std::move(r);
+        solve_branch(next, trial);
+        if (trial.status == QpStatus::optimal) {
+          active.swap(next);
+          std::swap(cur, trial);
           ++out.pivots;
           moved = true;
           break;
         }
-        if (r.status != QpStatus::infeasible) {
-          out.cause = "branch QP: " + std::string(to_string(r.status)) + " " + r.cause;
+        if (trial.status != QpStatus::infeasible) {
+          out.cause = "branch QP: " + std::string(to_string(trial.status)) + " " + trial.cause;
         }
       }
       if (!moved) {
@@ -346,22 +439,22 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
 
   workspace.k = k;
   workspace.c = c;
-  if (have_best) workspace.working_set = best_ws;
+  if (have_best && workspace.carry_working_set) workspace.working_set = w.best_ws;
   if (have_best) {
-    fill(problem, st, best, out);
-    out.active = best_active;
+    fill(problem, st, w.best, out, w.Hx, w.dc, w.da);
+    out.active = w.best_active;
     out.feasible = true;
   } else {
-    out.lambda = VecX::Zero(k + c);
+    out.lambda.setZero(k + c);
     out.active.assign(c, 0);
     out.feasible = false;
-    fill(problem, st, out.lambda, out);
+    w.best.setZero(k + c);
+    fill(problem, st, w.best, out, w.Hx, w.dc, w.da);
     if (out.stop == QpccStop::converged) out.stop = QpccStop::infeasible;
   }
   const double e0 = problem.delta0_e.norm();
   out.goal_reached =
       out.feasible && out.effector_error <= settings.goal_rel_tol * e0 + settings.goal_abs_tol;
-  return out;
 }
 
 }  // namespace hyplan::qp

@@ -146,6 +146,10 @@ struct FrameWorkspace {
   MatX Heq, Hep;
   std::vector<constraint::RowType> types;
   qp::QpccProblem qpcc;
+  /// The QPCC's solver and scratch, reused every frame; every frame still starts cold
+  /// (carry_working_set false), so a plan does not depend on the frames before it through it.
+  qp::QpccWorkspace qpcc_ws;
+  qp::QpccResult qpcc_result;
 };
 
 FrameWorkspace make_frame_workspace(const CoupledSystem& sys);

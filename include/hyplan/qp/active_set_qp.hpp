@@ -134,8 +134,15 @@ class ActiveSetQp {
   /// Throws InputError if there was no previous solve or sizes differ.
   QpResult hot_start(ConstRef<VecX> g, ConstRef<VecX> lbA, ConstRef<VecX> ubA, ConstRef<VecX> lb,
                      ConstRef<VecX> ub);
+  /// The same two calls writing into `result`: a result reused for problems of one size (as in
+  /// a frame loop) is overwritten without a heap allocation.
+  void solve(const QpProblem& problem, const QpWarmStart& warm, QpResult& result);
+  void hot_start(ConstRef<VecX> g, ConstRef<VecX> lbA, ConstRef<VecX> ubA, ConstRef<VecX> lb,
+                 ConstRef<VecX> ub, QpResult& result);
 
   const QpSettings& settings() const { return settings_; }
+  /// New settings for the following solves (the factors and buffers are kept).
+  void set_settings(const QpSettings& settings) { settings_ = settings; }
 
  private:
   struct Impl;

@@ -32,6 +32,7 @@
 /// The best feasible branch solution seen is returned (also when stopping on a cycle or the cap).
 
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -96,13 +97,27 @@ struct QpccResult {
   std::string cause;
 };
 
-/// Kept from one frame to the next: the QP solver (its buffers) and the working set of the last
-/// frame's returned branch, used as the warm start of the first branch QP when the numbers of
-/// actuators and contacts are unchanged (W changes every frame, so H and A are refactorized).
+/// Kept from one frame to the next: the QP solver (its buffers), the QPCC's own scratch and the
+/// working set of the last frame's returned branch, used as the warm start of the first branch
+/// QP when the numbers of actuators and contacts are unchanged (W changes every frame, so H and A
+/// are refactorized). With a workspace and a result reused from frame to frame, a solve whose
+/// sizes did not change does not allocate (the infeasible-start fallbacks and failure messages
+/// aside).
 struct QpccWorkspace {
+  QpccWorkspace();
+  explicit QpccWorkspace(const QpSettings& qp);
+  ~QpccWorkspace();
+  QpccWorkspace(QpccWorkspace&&) noexcept;
+  QpccWorkspace& operator=(QpccWorkspace&&) noexcept;
+
   ActiveSetQp solver;
   std::optional<WorkingSet> working_set;
   int k = -1, c = -1;
+  /// false: every solve starts cold, as a fresh workspace would (the workspace only saves the
+  /// allocations); true: the first branch QP starts from `working_set`.
+  bool carry_working_set = true;
+  struct Scratch;
+  std::unique_ptr<Scratch> scratch;
 };
 
 /// Disjunctive method. `lambda_c_guess` (#c): initial contact forces (e.g. Gauss-Seidel with the
@@ -113,6 +128,9 @@ QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
 /// The same, warm-started from (and updating) `workspace`.
 QpccResult solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
                       const QpccSettings& settings, QpccWorkspace& workspace);
+/// The same, writing into `result` (reused between frames: no allocation when sizes repeat).
+void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
+                const QpccSettings& settings, QpccWorkspace& workspace, QpccResult& result);
 
 /// Solves a single branch (`active[j]` = 1: contact j active). For enumeration and tests.
 QpccResult solve_qpcc_branch(const QpccProblem& problem, const std::vector<char>& active,

@@ -79,6 +79,13 @@ double mcp_residual(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<R
 GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
                             const std::vector<RowType>& types, const GsSettings& settings,
                             const VecX& lambda0) {
+  GsResult res;
+  solve_gauss_seidel(W, delta0, types, settings, lambda0, res);
+  return res;
+}
+
+void solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<RowType>& types,
+                        const GsSettings& settings, const VecX& lambda0, GsResult& res) {
   validate(W, delta0, types);
   const Eigen::Index n = delta0.size();
   HYPLAN_THROW_UNLESS(lambda0.size() == 0 || lambda0.size() == n,
@@ -87,8 +94,12 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
   HYPLAN_THROW_UNLESS(lambda0.allFinite(), "Gauss-Seidel: warm start has a NaN or infinite entry");
   HYPLAN_THROW_UNLESS(settings.tolerance > 0 && settings.max_iterations >= 0,
                       "Gauss-Seidel: expected tolerance > 0 and max_iterations >= 0");
-  GsResult res;
-  res.lambda = lambda0.size() ? lambda0 : VecX::Zero(n);
+  res.status = GsStatus::max_iterations;
+  res.iterations = 0;
+  res.residual = 0;
+  res.cause.clear();
+  if (lambda0.size()) res.lambda = lambda0;
+  else res.lambda.setZero(n);
   for (Eigen::Index i = 0; i < n; ++i)
     if (types[i] == RowType::signorini) res.lambda(i) = std::max(res.lambda(i), 0.0);
   // the status is decided on the returned point: never claim a point that fails the test
@@ -99,7 +110,6 @@ GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
       res.status = GsStatus::max_iterations;
       res.cause = "final residual above tolerance";
     }
-    return std::move(res);
   };
 
   // rows Gauss-Seidel cannot update: a certificate of infeasibility, or a zero diagonal

@@ -20,8 +20,10 @@ void ChainMapping::jacobian_dense(const ChainData& data, MatX& J) const {
   const Vec3 p_BE = data.X_BT * X_TE_.translation();
   kinematics::point_jacobian(chain_, data, chain_.num_joints() - 1, p_BE, J);
   const Mat3& R = X_WB_.linear();
-  J.topRows(3) = R * J.topRows(3);
-  J.bottomRows(3) = R * J.bottomRows(3);
+  for (Eigen::Index j = 0; j < J.cols(); ++j) {  // column by column: no aliasing temporary
+    J.block<3, 1>(0, j) = (R * J.block<3, 1>(0, j)).eval();
+    J.block<3, 1>(3, j) = (R * J.block<3, 1>(3, j)).eval();
+  }
 }
 
 SpMat ChainMapping::jacobian(const ChainData& data) const {

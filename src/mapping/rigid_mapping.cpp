@@ -42,10 +42,16 @@ RigidMapping RigidMapping::from_rest(const SE3& X_WF0, ConstRef<MatX3> p_W0) {
 }
 
 VecX RigidMapping::apply(const Vec3& p_WF, const Quat& q_WF) const {
-  const Mat3 R = checked_rotation(q_WF);
   VecX x(3 * num_points());
-  for (int i = 0; i < num_points(); ++i) x.segment<3>(3 * i) = p_WF + R * r_F_.row(i).transpose();
+  apply(p_WF, q_WF, x);
   return x;
+}
+
+void RigidMapping::apply(const Vec3& p_WF, const Quat& q_WF, Ref<VecX> x) const {
+  HYPLAN_THROW_UNLESS(x.size() == 3 * num_points(),
+                      "rigid mapping apply: expected an output of size " << 3 * num_points());
+  const Mat3 R = checked_rotation(q_WF);
+  for (int i = 0; i < num_points(); ++i) x.segment<3>(3 * i) = p_WF + R * r_F_.row(i).transpose();
 }
 
 SpMat RigidMapping::jacobian(const Quat& q_WF) const {
@@ -92,6 +98,11 @@ ChainRigidMapping::ChainRigidMapping(ChainMapping chain, RigidMapping rigid)
 VecX ChainRigidMapping::apply(ConstRef<VecX> q, ChainData& data) const {
   const SE3 X_WE = chain_.apply(q, data);
   return rigid_.apply(X_WE.translation(), Quat(X_WE.linear()));
+}
+
+void ChainRigidMapping::apply(ConstRef<VecX> q, ChainData& data, Ref<VecX> x) const {
+  const SE3 X_WE = chain_.apply(q, data);
+  rigid_.apply(X_WE.translation(), Quat(X_WE.linear()), x);
 }
 
 SpMat ChainRigidMapping::jacobian(const ChainData& data) const {

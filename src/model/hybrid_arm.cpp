@@ -287,8 +287,12 @@ void HybridArm::update_kinematics(const ArmState& s, ArmWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.q_r.size() == k_ && s.x_n.size() == 3 * num_free_nodes(),
                       "arm state: wrong sizes");
   ws.X_WE = chain_map_.apply(s.q_r, ws.chain);
-  const VecX xf = first_map_.apply(s.q_r, ws.chain);
-  const VecX xl = last_map_.apply(s.p_WP, s.q_WP);
+  ws.xf.resize(3 * static_cast<Eigen::Index>(first_.size()));
+  ws.xl.resize(3 * static_cast<Eigen::Index>(last_.size()));
+  first_map_.apply(s.q_r, ws.chain, ws.xf);
+  last_map_.apply(s.p_WP, s.q_WP, ws.xl);
+  const VecX& xf = ws.xf;
+  const VecX& xl = ws.xl;
   for (size_t i = 0; i < first_.size(); ++i) ws.x.row(first_[i]) = xf.segment<3>(3 * i).transpose();
   for (size_t i = 0; i < last_.size(); ++i) ws.x.row(last_[i]) = xl.segment<3>(3 * i).transpose();
   for (int a = 0; a < num_free_nodes(); ++a)

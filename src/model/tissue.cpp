@@ -145,7 +145,8 @@ TissueWorkspace Tissue::make_workspace() const {
 
 void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
-  const MatX3 P = as_rows3(s.p);
+  ws.P = Eigen::Map<const MatX3>(s.p.data(), num_nodes(), 3);  // same layout; ws.P keeps its storage
+  const MatX3& P = ws.P;
   // the grid: co-rotational forces and R K Rᵀ into the fixed pattern
   compute_elastic_forces(grid_fem_, P, ws.grid_forces);
   HexAssembler::set_zero(ws.K_p);
@@ -198,7 +199,12 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   const int nnz = static_cast<int>(pattern_.nonZeros());
   for (int k = 0; k < nnz; ++k)
     ws.A.valuePtr()[k] = (1 + h * alpha) * M_p_.valuePtr()[k] + c2 * ws.K_p.valuePtr()[k];
-  ws.b = h * ws.f - (h * alpha) * (M_p_ * s.v) - c2 * (ws.K_p * s.v);
+  // b = h f − hα M v − c₂ K v, products into workspace vectors (no temporaries)
+  ws.Mv.resize(num_dofs());
+  ws.Kv.resize(num_dofs());
+  ws.Mv.noalias() = M_p_ * s.v;
+  ws.Kv.noalias() = ws.K_p * s.v;
+  ws.b = h * ws.f - (h * alpha) * ws.Mv - c2 * ws.Kv;
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);

@@ -130,9 +130,9 @@ void side_compliance(CholmodSolver& chol, const MatX& H, FrameWorkspace::Complia
     chol.inverse_gram(cw.E, cw.Z);
     cw.HS.resize(m, ns);
     for (int a = 0; a < ns; ++a) cw.HS.col(a) = H.col(cw.cols[a]);
-    cw.E.resize(ns, m);  // reused: Z H_Sᵀ
-    cw.E.noalias() = cw.Z * cw.HS.transpose();
-    cw.Wside.noalias() = cw.HS * cw.E;
+    cw.ZH.resize(ns, m);  // Z H_Sᵀ
+    cw.ZH.noalias() = cw.Z * cw.HS.transpose();
+    cw.Wside.noalias() = cw.HS * cw.ZH;
   } else {
     cw.Ht.resize(n, nr);
     for (int a = 0; a < nr; ++a) cw.Ht.col(a) = H.row(cw.rows[a]).transpose();
@@ -234,7 +234,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     HYPLAN_THROW_UNLESS(set.q_target.size() == k, "direct frame: expected " << k << " joint targets");
 
   if (set.quasi_static) {
-    s.arm.set_velocity(VecX::Zero(nq));
+    ws.u.setZero(nq);
+    s.arm.set_velocity(ws.u);
     s.tissue.v.setZero();
   }
   // 1-2. assembly, factorization, free motion
@@ -397,8 +398,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
       ws.d0c.noalias() = ws.W.block(k, 0, c, k) * s.lambda_a;
       ws.d0c += pb.delta0_c;
       ws.types.assign(c, constraint::RowType::signorini);
-      const constraint::GsResult gs = constraint::solve_gauss_seidel(
-          ws.W.block(k, k, c, c), ws.d0c, ws.types, set.gs, lc_prev);
+      constraint::GsResult& gs = ws.gs_result;
+      constraint::solve_gauss_seidel(ws.W.block(k, k, c, c), ws.d0c, ws.types, set.gs, lc_prev, gs);
       guess = gs.lambda;
     }
     qp::QpccResult& r = ws.qpcc_result;
@@ -433,8 +434,14 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     }
     lambda = r.lambda;
   }
-  rep.effector_error_predicted =
-      e ? (ws.delta0.tail(e) + ws.W.block(nl, 0, e, nl) * lambda).head(eerr).norm() : 0.0;
+  if (e) {
+    ws.de_pred.resize(e);
+    ws.de_pred.noalias() = ws.W.block(nl, 0, e, nl) * lambda;
+    ws.de_pred += ws.delta0.tail(e);
+    rep.effector_error_predicted = ws.de_pred.head(eerr).norm();
+  } else {
+    rep.effector_error_predicted = 0.0;
+  }
   rep.contact_force_sum = lambda.tail(c).sum();
   rep.t_solve_ms = ms_since(t0);
 

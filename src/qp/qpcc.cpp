@@ -213,7 +213,8 @@ struct QpccWorkspace::Scratch {
   Structure st;
   QpResult cur, trial, rel;
   VecX best, Hx, dc, da;
-  std::vector<char> active, next, best_active, alt;
+  std::vector<char> active, next, best_active, all_active;
+  std::vector<std::vector<char>> alts;  // the infeasible start's fallback branches
   WorkingSet best_ws;
   VisitedBranches visited;
   std::vector<std::pair<double, int>> want;
@@ -292,6 +293,30 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
   out.cause.clear();
   bool have_best = false;
   double best_obj = kInf;
+  // every buffer a branch can touch is sized now, so that no later branch (pivot, fallback,
+  // relaxation) allocates in a frame whose sizes did not change
+  {
+    const int n = k + c, m = c + k + 1;
+    for (QpResult* r : {&w.cur, &w.trial, &w.rel}) {
+      r->x.resize(n);
+      r->y_A.resize(m);
+      r->y_x.resize(n);
+      r->working_set.rows.resize(m);
+      r->working_set.bounds.resize(n);
+      r->cause.reserve(160);
+    }
+    w.visited.flat.reserve(static_cast<size_t>(settings.max_pivots + 8) * c);
+    w.want.reserve(c);
+    w.alts.resize(4);
+    for (auto& a : w.alts) a.reserve(c);
+    w.all_active.assign(c, 1);
+    w.best.resize(n);
+    w.best_active.reserve(c);
+    w.best_ws.rows.reserve(m);
+    w.best_ws.bounds.reserve(n);
+    w.next.reserve(c);
+    out.active.reserve(c);
+  }
 
   // solve one branch into r; the solver keeps H, A and hot-starts from the previous branch
   auto solve_branch = [&](const std::vector<char>& active, QpResult& r) {
@@ -337,12 +362,12 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     // fallbacks: (1) the penetrating contacts active; (2) from the convex relaxation (both
     // λ_c ≥ 0 and δ_c ≥ 0, no complementarity; every branch lies inside it, so if it is
     // infeasible so is the QPCC): active where the force does more than the gap;
-    // (3) all active, (4) all inactive. (This path allocates; it is not the steady state.)
-    std::vector<std::vector<char>> alts;
-    std::vector<char> pen(c);
+    // (3) all active, (4) all inactive.
+    int nalt = 0;
+    std::vector<char>& pen = w.alts[nalt++];
+    pen.resize(c);
     for (int j = 0; j < c; ++j) pen[j] = problem.delta0_c(j) < 0 ? 1 : 0;
-    alts.push_back(pen);
-    set_branch(problem, std::vector<char>(c, 1), st.qp);
+    set_branch(problem, w.all_active, st.qp);
     for (int j = 0; j < c; ++j) st.qp.ubA(j) = kInf;  // δ_c ≥ 0 and λ_c ≥ 0
     st.qp.lbA(c + k) = -kInf;  // the all-inactive branch has no F_min
     QpResult& rel = w.rel;
@@ -351,16 +376,17 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     if (rel.status == QpStatus::infeasible) {
       relaxation_infeasible = true;
     } else if (rel.status == QpStatus::optimal) {
-      std::vector<char> from_rel(c);
+      std::vector<char>& from_rel = w.alts[nalt++];
+      from_rel.resize(c);
       for (int j = 0; j < c; ++j) {
         const double dj = st.qp.A.row(j).dot(rel.x) + problem.delta0_c(j);
         from_rel[j] = rel.x(k + j) * problem.W_c(j, k + j) >= dj ? 1 : 0;
       }
-      alts.push_back(from_rel);
     }
-    alts.emplace_back(c, 1);
-    alts.emplace_back(c, 0);
-    for (const auto& alt : alts) {
+    w.alts[nalt++].assign(c, 1);
+    w.alts[nalt++].assign(c, 0);
+    for (int a = 0; a < nalt; ++a) {
+      const std::vector<char>& alt = w.alts[a];
       if (relaxation_infeasible || cur.status != QpStatus::infeasible) break;
       if (w.visited.contains(alt)) continue;
       active = alt;

@@ -92,28 +92,36 @@ TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
   ASSERT_EQ(ins.status, "converged");
 
   const FrameSettings fs = inverse_frame_settings(*m, s);
-  EffectorTask task;
-  task.kind = EffectorTask::Kind::needle_line;
-  task.target = &m->targets[0].map;
-  task.preferred_depth = 0.5 * m->arm->params().probe.needle_max_depth;
-  int prev_contacts = -1, stable = 0;
+  // every target's alignment from the post-insertion state, 30 frames each: a frame counts as
+  // stable when its contact count equals the previous frame's (the buffers then have their sizes)
+  const CoupledState after_insertion = st;
+  int stable = 0;
   long worst = 0, total = 0;
-  for (int frame = 0; frame < 30; ++frame) {
-    const long before = g_allocs.load();
-    g_counting = true;
-    const FrameReport f = step_frame(m->sys, st, fs, task, ws);
-    g_counting = false;
-    const long n = g_allocs.load() - before;
-    ASSERT_TRUE(f.status.ok()) << f.status.cause;
-    if (f.num_contacts == prev_contacts) {
-      ++stable;
-      total += n;
-      worst = std::max(worst, n);
+  ASSERT_FALSE(m->targets.empty());
+  for (size_t t = 0; t < m->targets.size(); ++t) {
+    st = after_insertion;
+    EffectorTask task;
+    task.kind = EffectorTask::Kind::needle_line;
+    task.target = &m->targets[t].map;
+    task.preferred_depth = 0.5 * m->arm->params().probe.needle_max_depth;
+    int prev_contacts = -1;
+    for (int frame = 0; frame < 30; ++frame) {
+      const long before = g_allocs.load();
+      g_counting = true;
+      const FrameReport f = step_frame(m->sys, st, fs, task, ws);
+      g_counting = false;
+      const long n = g_allocs.load() - before;
+      ASSERT_TRUE(f.status.ok()) << f.status.cause;
+      if (f.num_contacts == prev_contacts) {
+        ++stable;
+        total += n;
+        worst = std::max(worst, n);
+      }
+      std::printf("  target %zu frame %2d: %2d contacts, %ld allocations\n", t, frame, f.num_contacts, n);
+      prev_contacts = f.num_contacts;
     }
-    std::printf("  frame %2d: %2d contacts, %ld allocations\n", frame, f.num_contacts, n);
-    prev_contacts = f.num_contacts;
   }
-  ASSERT_GT(stable, 5);
+  ASSERT_GT(stable, 20);
   std::printf("  stable-contact frames: %d, allocations per frame: mean %.1f, worst %ld\n", stable,
               static_cast<double>(total) / stable, worst);
   RecordProperty("worst_allocations_per_stable_frame", static_cast<int>(worst));
@@ -137,12 +145,12 @@ TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
   std::printf("  phases: arm assembly+factorization %ld, tissue assembly+factorization %ld, "
               "one CHOLMOD solve %ld, collision %ld\n",
               arm_assembly, tissue_assembly, arm_solve, collision);
-  // Issue 8 asks for zero per frame. Measured when this test was written: mean ~150, worst ~245
-  // per stable frame, almost all in the QPCC and its active-set QP (~70 per frame: per-branch
-  // QpResult, working sets, the visited-branch set) and inside CHOLMOD (cholmod_factorize's
-  // permuted transpose, ~4 per factorization; cholmod_solve2, ~2 per solve). The bounds below
-  // guard what is already allocation-free (the contact query; the wall refit and the sample
-  // positions are workspace-backed in step_frame) and the total against regressions.
+  // Issue 8: zero per frame once the contact set is stable. The frame's buffers (CHOLMOD's
+  // factor and solve workspaces, the QPCC's and the active-set QP's results and scratch, the
+  // frame workspace) are sized by the first frame of a size and reused after that.
+  EXPECT_EQ(arm_assembly, 0);
+  EXPECT_EQ(tissue_assembly, 0);
+  EXPECT_EQ(arm_solve, 0);
   EXPECT_EQ(collision, 0);
-  EXPECT_LE(worst, 320) << "heap allocations in a frame with a stable contact set";
+  EXPECT_EQ(worst, 0) << "heap allocations in a frame with a stable contact set";
 }

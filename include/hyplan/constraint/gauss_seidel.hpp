@@ -53,5 +53,8 @@ double mcp_residual(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<R
 GsResult solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0,
                             const std::vector<RowType>& types, const GsSettings& settings = {},
                             const VecX& lambda0 = VecX());
+/// The same into `result` (a result reused for one size is overwritten without allocating).
+void solve_gauss_seidel(ConstRef<MatX> W, ConstRef<VecX> delta0, const std::vector<RowType>& types,
+                        const GsSettings& settings, const VecX& lambda0, GsResult& result);
 
 }  // namespace hyplan::constraint

@@ -37,6 +37,8 @@ class RigidMapping {
 
   /// x (3N) for the frame (p_WF, q_WF); q_WF must be a unit quaternion (InputError otherwise).
   VecX apply(const Vec3& p_WF, const Quat& q_WF) const;
+  /// The same into x (3N entries; no allocation).
+  void apply(const Vec3& p_WF, const Quat& q_WF, Ref<VecX> x) const;
   /// 3N×6 Jacobian w.r.t. the world twist [v; ω]: block i = [I₃, −[R r_i]×]. The pattern holds
   /// all 12 entries per point (including the zero diagonal of the skew block) at any rotation.
   SpMat jacobian(const Quat& q_WF) const;
@@ -62,6 +64,8 @@ class ChainRigidMapping {
 
   /// x (3N); runs forward kinematics into data.
   VecX apply(ConstRef<VecX> q, kinematics::ChainData& data) const;
+  /// The same into x (3N entries; no allocation).
+  void apply(ConstRef<VecX> q, kinematics::ChainData& data, Ref<VecX> x) const;
   /// 3N×k Jacobian at the configuration last passed to apply().
   SpMat jacobian(const kinematics::ChainData& data) const;
   /// τ = Jᵀ f (k) for point forces f (3N).

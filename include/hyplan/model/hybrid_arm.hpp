@@ -87,6 +87,7 @@ class HybridArm;
 struct ArmWorkspace {
   kinematics::ChainData chain;
   MatX J_chain;      ///< 6×k chain Jacobian at E
+  VecX xf, xl;       ///< positions of the first and last layers' nodes (3|F|, 3|L|)
   SE3 X_WE = SE3::Identity();
   MatX3 x;           ///< N×3 all cylinder node positions
   SpMat J;           ///< 3N × ndof mapping Jacobian (fixed pattern, values refilled)

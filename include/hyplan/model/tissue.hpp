@@ -53,6 +53,8 @@ struct TissueWorkspace {
   SpMat A;
   VecX f;                       ///< total internal force (3G)
   VecX b;
+  MatX3 P;                      ///< grid node positions as rows (scratch)
+  VecX Mv, Kv;                  ///< M_p v, K_p v (scratch)
   CholmodSolver chol;
   double h = 0;
   double t_factor_ms = 0;       ///< wall time of the last numeric factorization

@@ -134,7 +134,7 @@ struct FrameWorkspace {
   /// Scratch of one side's compliance H A⁻¹ Hᵀ (frame.cpp, side_compliance).
   struct Compliance {
     std::vector<int> cols, rows;  // columns H touches, non-zero rows
-    MatX E, Z, HS, Ht, G, Wside;
+    MatX E, Z, HS, ZH, Ht, G, Wside;
   };
   Compliance cq, cp;
   VecX rhs_q, rhs_p, corr_q, corr_p;
@@ -142,7 +142,8 @@ struct FrameWorkspace {
   VecX delta_begin, delta0;
   // per-frame scratch kept for its capacity (no heap allocation once sizes are stable)
   MatX3 samples_W, wall_V;
-  VecX wall_x, u, du, dv, de, lambda, lc_prev, gs_guess, d0c, tmp_q, tmp_p, qlo, qhi;
+  VecX wall_x, u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, tmp_q, tmp_p, qlo, qhi;
+  constraint::GsResult gs_result;
   MatX Heq, Hep;
   std::vector<constraint::RowType> types;
   qp::QpccProblem qpcc;

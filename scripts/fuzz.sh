@@ -11,6 +11,7 @@ target="${1:?usage: fuzz.sh TARGET SECONDS}"
 seconds="${2:?usage: fuzz.sh TARGET SECONDS}"
 shift 2
 BUILD_DIR="${FUZZ_BUILD_DIR:-$here/build-fuzz}"
+case "$BUILD_DIR" in /*) ;; *) BUILD_DIR="$PWD/$BUILD_DIR" ;; esac
 generator=()
 command -v ninja >/dev/null && generator=(-G Ninja)
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
@@ -71,6 +72,8 @@ regressions="$here/tests/data/fuzz_regressions/$target"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}"
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$here/tests/fuzz/lsan.supp}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
+# -jobs=N writes fuzz-K.log into the working directory: keep those in the build directory
+cd "$BUILD_DIR"
 # timeout: a hang is a finding; rss/malloc limit: an input that makes hyplan allocate gigabytes is too
 exec "$BUILD_DIR/fuzz/fuzz_$target" -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-10}" \
   -rss_limit_mb="${FUZZ_RSS_MB:-2048}" -max_len="${FUZZ_MAX_LEN:-65536}" -print_final_stats=1 \

@@ -47,6 +47,7 @@ struct CholmodSolver::Impl {
   std::vector<int> s_outer, s_inner, slot;  // slot[k]: index in S of A's k-th entry, −1: unused
   std::vector<double> s_values;
   int s_stype = 0;
+  std::vector<int> last;  // rows to eliminate last (CAMD constraint set 1)
   MatX Bp, Bp1;  // permuted right-hand sides (blocks, single columns)
 
   Impl() {
@@ -190,9 +191,30 @@ void CholmodSolver::analyze(const SpMat& A) {
     Ap = &Ac;
   }
   m.n = static_cast<int>(A.rows());
-  // 1. the fill-reducing ordering (CHOLMOD's default methods) and the simplicial/supernodal choice
+  // 1. the fill-reducing ordering (CHOLMOD's default methods, or CAMD with the rows to eliminate
+  //    last in the second set) and the simplicial/supernodal choice
   cholmod_sparse s = Impl::view(*Ap);
-  cholmod_factor* L0 = cholmod_analyze(&s, &m.common);
+  cholmod_factor* L0 = nullptr;
+  if (m.last.empty()) {
+    L0 = cholmod_analyze(&s, &m.common);
+  } else {
+    std::vector<int> cmember(m.n, 0), user_perm(m.n);
+    for (int r : m.last) {
+      HYPLAN_DEMAND(r < m.n);
+      cmember[r] = 1;
+    }
+    const int ok = cholmod_camd(&s, nullptr, 0, cmember.data(), user_perm.data(), &m.common);
+    HYPLAN_DEMAND(ok);
+    const int nmethods = m.common.nmethods, ordering0 = m.common.method[0].ordering;
+    const int postorder = m.common.postorder;
+    m.common.nmethods = 1;
+    m.common.method[0].ordering = CHOLMOD_GIVEN;
+    m.common.postorder = 0;  // a postorder could move rows of the last set forward
+    L0 = cholmod_analyze_p(&s, user_perm.data(), nullptr, 0, &m.common);
+    m.common.nmethods = nmethods;
+    m.common.method[0].ordering = ordering0;
+    m.common.postorder = postorder;
+  }
   HYPLAN_DEMAND(L0 != nullptr);
   const bool super = L0->is_super;
   m.perm.assign(static_cast<const int*>(L0->Perm), static_cast<const int*>(L0->Perm) + m.n);
@@ -216,6 +238,22 @@ void CholmodSolver::analyze(const SpMat& A) {
   HYPLAN_DEMAND(m.L != nullptr && m.L->ordering == CHOLMOD_NATURAL);
   m.pattern_outer.assign(Ap->outerIndexPtr(), Ap->outerIndexPtr() + m.n + 1);
   m.pattern_inner.assign(Ap->innerIndexPtr(), Ap->innerIndexPtr() + Ap->nonZeros());
+}
+
+void CholmodSolver::set_eliminate_last(std::vector<int> rows) {
+  std::sort(rows.begin(), rows.end());
+  rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+  for (int r : rows) HYPLAN_DEMAND(r >= 0);
+  Impl& m = *impl_;
+  if (rows == m.last) return;
+  m.last = std::move(rows);
+  if (m.L) {  // analyzed for another ordering: analyze again at the next compute()
+    cholmod_free_factor(&m.L, &m.common);
+    m.free_workspaces();
+    m.factorized = false;
+    m.pattern_outer.clear();
+    m.pattern_inner.clear();
+  }
 }
 
 StatusReport CholmodSolver::factorize(const SpMat& A) {
@@ -380,6 +418,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
 
 int CholmodSolver::rows() const { return impl_->n; }
 bool CholmodSolver::analyzed() const { return impl_->L != nullptr; }
+const std::vector<int>& CholmodSolver::permutation() const { return impl_->perm; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
 long CholmodSolver::factor_nonzeros() const {

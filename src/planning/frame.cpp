@@ -157,6 +157,23 @@ FrameWorkspace make_frame_workspace(const CoupledSystem& sys) {
   FrameWorkspace ws;
   ws.arm = sys.arm->make_workspace();
   ws.tissue = sys.tissue->make_workspace();
+  // The constraint rows touch fixed sets of coordinates: on the arm side the actuated joints and
+  // the probe twist, on the tissue side the grid nodes of the cells that hold rectum-wall
+  // vertices (the barycentric map is constant). Eliminated last, these make the compliance's
+  // triangular solves (inverse_gram) run only through the factors' trailing blocks.
+  const HybridArm& arm = *sys.arm;
+  std::vector<int> arm_last;
+  for (int i = 0; i < arm.num_joints(); ++i) arm_last.push_back(i);
+  for (int i = 0; i < 6; ++i) arm_last.push_back(arm.probe_offset() + i);
+  ws.arm.chol.set_eliminate_last(arm_last);
+  if (sys.wall) {
+    std::vector<int> tissue_last;
+    const auto& Wv = sys.wall->weights_by_vertex;
+    for (int v = 0; v < Wv.outerSize(); ++v)
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Wv, v); it; ++it)
+        for (int c = 0; c < 3; ++c) tissue_last.push_back(3 * static_cast<int>(it.col()) + c);
+    ws.tissue.chol.set_eliminate_last(tissue_last);
+  }
   return ws;
 }
 

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <random>
 
 #include "hyplan/linalg/cholmod_solver.hpp"
@@ -79,4 +80,108 @@ TEST(CholmodSolver, ReportsNonFiniteAndPatternChange) {
   Other.coeffRef(26, 0) = 0.01;
   EXPECT_EQ(s.factorize(Other).status, NumericStatus::invalid_input);
   EXPECT_TRUE(s.compute(Other).ok());  // compute() re-analyzes
+}
+
+namespace {
+// (2r+1)³-point stencil on an n³ grid: r = 1 is the 27-point one; r = 3 on 10³ gives factors dense
+// enough for CHOLMOD's supernodal path
+SpMat stencil27(int n, std::mt19937& g, int rad = 1) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto id = [n](int i, int j, int k) { return i + n * (j + n * k); };
+  std::vector<Triplet> t;
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int r = id(i, j, k);
+        t.emplace_back(r, r, 0.9 * (2 * rad + 1) * (2 * rad + 1) * (2 * rad + 1) + u(g));
+        for (int dk = -rad; dk <= rad; ++dk)
+          for (int dj = -rad; dj <= rad; ++dj)
+            for (int di = -rad; di <= rad; ++di) {
+              const int I = i + di, J = j + dj, K = k + dk;
+              if ((di || dj || dk) && I >= 0 && J >= 0 && K >= 0 && I < n && J < n && K < n)
+                t.emplace_back(r, id(I, J, K), -0.9);
+            }
+      }
+  SpMat A(n * n * n, n * n * n);
+  A.setFromTriplets(t.begin(), t.end());
+  A.makeCompressed();
+  return A;
+}
+
+// B with non-zero entries only on the given rows
+MatX rows_rhs(int n, const std::vector<int>& rows, int cols, std::mt19937& g) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  MatX B = MatX::Zero(n, cols);
+  for (int r : rows)
+    for (int c = 0; c < cols; ++c) B(r, c) = u(g);
+  return B;
+}
+}  // namespace
+
+// inverse_gram (G = Bᵀ A⁻¹ B from one triangular solve) against the dense Bᵀ A⁻¹ B, on a
+// simplicial and a supernodal factor, with dense and with row-sparse right-hand sides.
+TEST(CholmodSolver, InverseGramMatchesDenseOnBothFactorKinds) {
+  std::mt19937 g(11);
+  for (int n : {6, 10}) {
+    const SpMat A = stencil27(n, g, n == 6 ? 1 : 3);
+    CholmodSolver s;
+    ASSERT_TRUE(s.compute(A).ok());
+    EXPECT_EQ(s.supernodal(), n == 10) << "n = " << n;  // which path each matrix is meant to take
+    const MatX Ad = MatX(A);
+    const Eigen::LLT<MatX> llt(Ad);
+    std::vector<int> some;
+    for (int r = 0; r < A.rows(); r += 17) some.push_back(r);
+    for (const MatX& B : {MatX(MatX::Random(A.rows(), 7)), rows_rhs(static_cast<int>(A.rows()), some, 9, g)}) {
+      MatX G(B.cols(), B.cols());
+      s.inverse_gram(B, G);
+      const MatX Gd = B.transpose() * llt.solve(B);
+      EXPECT_LT((G - Gd).cwiseAbs().maxCoeff(), 1e-12 * Gd.cwiseAbs().maxCoeff()) << "n = " << n;
+    }
+  }
+}
+
+// Rows given to set_eliminate_last() come last in the ordering, and the solves and inverse_gram
+// are unchanged (to rounding) by the constraint.
+TEST(CholmodSolver, EliminateLastOrdersTheGivenRowsLast) {
+  std::mt19937 g(12);
+  const SpMat A = stencil27(8, g);
+  const int n = static_cast<int>(A.rows());
+  std::vector<int> last;
+  for (int r = 3; r < n; r += 29) last.push_back(r);
+  CholmodSolver plain, constrained;
+  constrained.set_eliminate_last(last);
+  ASSERT_TRUE(plain.compute(A).ok());
+  ASSERT_TRUE(constrained.compute(A).ok());
+  const std::vector<int>& perm = constrained.permutation();
+  ASSERT_EQ(static_cast<int>(perm.size()), n);
+  std::vector<int> tail(perm.end() - static_cast<long>(last.size()), perm.end());
+  std::sort(tail.begin(), tail.end());
+  EXPECT_EQ(tail, last);
+  // the unconstrained AMD ordering does not happen to do this
+  std::vector<int> ptail(plain.permutation().end() - static_cast<long>(last.size()), plain.permutation().end());
+  std::sort(ptail.begin(), ptail.end());
+  EXPECT_NE(ptail, last);
+  const MatX B = MatX::Random(n, 3);
+  EXPECT_LT((constrained.solve_matrix(B) - plain.solve_matrix(B)).cwiseAbs().maxCoeff(), 1e-12);
+  const MatX Bs = rows_rhs(n, last, 5, g);
+  MatX G1(5, 5), G2(5, 5);
+  plain.inverse_gram(Bs, G1);
+  constrained.inverse_gram(Bs, G2);
+  EXPECT_LT((G1 - G2).cwiseAbs().maxCoeff(), 1e-12 * G1.cwiseAbs().maxCoeff());
+}
+
+// One-column and block solves alternate on one solver (CHOLMOD's solve workspaces are kept per
+// column count and relabelled between calls): every answer still matches the dense solve.
+TEST(CholmodSolver, AlternatingSingleAndBlockSolvesStayCorrect) {
+  std::mt19937 g(13);
+  const SpMat A = laplacian3d(7, 0.2, g);
+  CholmodSolver s;
+  ASSERT_TRUE(s.compute(A).ok());
+  const Eigen::LLT<MatX> llt{MatX(A)};
+  for (int round = 0; round < 3; ++round) {
+    const VecX b = VecX::Random(A.rows());
+    EXPECT_LT((s.solve(b) - llt.solve(b)).cwiseAbs().maxCoeff(), 1e-12);
+    const MatX B = MatX::Random(A.rows(), 2 + round);
+    EXPECT_LT((s.solve_matrix(B) - llt.solve(B)).cwiseAbs().maxCoeff(), 1e-12);
+  }
 }

@@ -5,6 +5,7 @@
 /// (cholmod_solve2), so a frame loop with a fixed pattern does not allocate.
 
 #include <memory>
+#include <vector>
 
 #include "hyplan/core/status.hpp"
 #include "hyplan/core/types.hpp"
@@ -23,6 +24,11 @@ class CholmodSolver {
   /// Symbolic analysis (fill-reducing ordering, elimination tree) of the pattern of A. A is
   /// square; only its lower triangle is read (the upper one may be stored or not).
   void analyze(const SpMat& A);
+  /// Rows (and columns) to eliminate last, for the analyses that follow (empty: none). The
+  /// ordering is then CHOLMOD's constrained AMD (CAMD) with these rows in the last set. Useful
+  /// when inverse_gram's right-hand sides live on a fixed set of rows: forward substitution from
+  /// those rows then only reaches the factor's trailing block.
+  void set_eliminate_last(std::vector<int> rows);
   /// Numeric factorization A = L L^T with the pattern given to analyze(). Returns not_spd (with
   /// the failing column) when A is not positive definite, not_finite for NaN/Inf entries.
   StatusReport factorize(const SpMat& A);
@@ -45,6 +51,8 @@ class CholmodSolver {
   bool factorized() const;
   /// Whether the analysis chose CHOLMOD's supernodal path (dense enough factors).
   bool supernodal() const;
+  /// The fill-reducing ordering: row k of the factor is row permutation()[k] of A (after analyze()).
+  const std::vector<int>& permutation() const;
   /// Number of nonzeros in L (after factorize()).
   long factor_nonzeros() const;
 

@@ -119,6 +119,14 @@ void add_bench(CLI::App& app) {
                             {"rows_and_W", w.quantile(0.5)},
                             {"qp_gs", qp.quantile(0.5)},
                             {"correction", correction.quantile(0.5)}};
+    // the factors: size, CHOLMOD path, and whether the constraint coordinates were ordered last
+    auto factor_json = [](const CholmodSolver& c) {
+      return nlohmann::json{{"rows", c.rows()},
+                            {"nnz_L", c.factor_nonzeros()},
+                            {"supernodal", c.supernodal()},
+                            {"constraint_rows_last", c.eliminates_last()}};
+    };
+    j["factors"] = {{"arm", factor_json(ws.arm.chol)}, {"tissue", factor_json(ws.tissue.chol)}};
     j["constraints"] = rows.summary();
     j["contacts"] = contacts.summary();
     j["qp_iterations"] = iters.summary();

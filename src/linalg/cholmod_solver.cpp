@@ -48,6 +48,8 @@ struct CholmodSolver::Impl {
   std::vector<double> s_values;
   int s_stype = 0;
   std::vector<int> last;  // rows to eliminate last (CAMD constraint set 1)
+  bool last_applied = false;
+  static constexpr double kLastFlopRatio = 1.05;
   MatX Bp, Bp1;  // permuted right-hand sides (blocks, single columns)
 
   Impl() {
@@ -194,10 +196,15 @@ void CholmodSolver::analyze(const SpMat& A) {
   // 1. the fill-reducing ordering (CHOLMOD's default methods, or CAMD with the rows to eliminate
   //    last in the second set) and the simplicial/supernodal choice
   cholmod_sparse s = Impl::view(*Ap);
-  cholmod_factor* L0 = nullptr;
-  if (m.last.empty()) {
-    L0 = cholmod_analyze(&s, &m.common);
-  } else {
+  cholmod_factor* L0 = cholmod_analyze(&s, &m.common);
+  HYPLAN_DEMAND(L0 != nullptr);
+  m.last_applied = false;
+  if (!m.last.empty()) {
+    // The constrained ordering is a preference: it is kept only while its factorization costs at
+    // most kLastFlopRatio times the unconstrained one's (at paper scale +0.5 %; on refined grids
+    // the rows to put last are no separator and the fill grows by 10–20 %, more than the
+    // triangular solves save: docs/performance.md).
+    const double fl_free = m.common.fl;
     std::vector<int> cmember(m.n, 0), user_perm(m.n);
     for (int r : m.last) {
       HYPLAN_DEMAND(r < m.n);
@@ -210,10 +217,18 @@ void CholmodSolver::analyze(const SpMat& A) {
     m.common.nmethods = 1;
     m.common.method[0].ordering = CHOLMOD_GIVEN;
     m.common.postorder = 0;  // a postorder could move rows of the last set forward
-    L0 = cholmod_analyze_p(&s, user_perm.data(), nullptr, 0, &m.common);
+    cholmod_factor* Lc = cholmod_analyze_p(&s, user_perm.data(), nullptr, 0, &m.common);
     m.common.nmethods = nmethods;
     m.common.method[0].ordering = ordering0;
     m.common.postorder = postorder;
+    HYPLAN_DEMAND(Lc != nullptr);
+    if (m.common.fl <= Impl::kLastFlopRatio * fl_free) {
+      cholmod_free_factor(&L0, &m.common);
+      L0 = Lc;
+      m.last_applied = true;
+    } else {
+      cholmod_free_factor(&Lc, &m.common);
+    }
   }
   HYPLAN_DEMAND(L0 != nullptr);
   const bool super = L0->is_super;
@@ -419,6 +434,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
 int CholmodSolver::rows() const { return impl_->n; }
 bool CholmodSolver::analyzed() const { return impl_->L != nullptr; }
 const std::vector<int>& CholmodSolver::permutation() const { return impl_->perm; }
+bool CholmodSolver::eliminates_last() const { return impl_->last_applied; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
 long CholmodSolver::factor_nonzeros() const {

@@ -146,12 +146,17 @@ TEST(CholmodSolver, EliminateLastOrdersTheGivenRowsLast) {
   std::mt19937 g(12);
   const SpMat A = stencil27(8, g);
   const int n = static_cast<int>(A.rows());
+  // the middle plane k = 4 of the 8³ grid: a separator, so putting it last costs no extra fill
+  // (CAMD: 1.47·10⁶ flops against 1.67·10⁶ for CHOLMOD's unconstrained choice)
   std::vector<int> last;
-  for (int r = 3; r < n; r += 29) last.push_back(r);
+  for (int j = 0; j < 8; ++j)
+    for (int i = 0; i < 8; ++i) last.push_back(i + 8 * (j + 8 * 4));
   CholmodSolver plain, constrained;
   constrained.set_eliminate_last(last);
   ASSERT_TRUE(plain.compute(A).ok());
   ASSERT_TRUE(constrained.compute(A).ok());
+  ASSERT_TRUE(constrained.eliminates_last());
+  EXPECT_FALSE(plain.eliminates_last());
   const std::vector<int>& perm = constrained.permutation();
   ASSERT_EQ(static_cast<int>(perm.size()), n);
   std::vector<int> tail(perm.end() - static_cast<long>(last.size()), perm.end());
@@ -184,4 +189,19 @@ TEST(CholmodSolver, AlternatingSingleAndBlockSolvesStayCorrect) {
     const MatX B = MatX::Random(A.rows(), 2 + round);
     EXPECT_LT((s.solve_matrix(B) - llt.solve(B)).cwiseAbs().maxCoeff(), 1e-12);
   }
+}
+
+// A constraint that would raise the factorization's cost by more than 5 % is not applied: half the
+// rows of a 3-D grid, put last, are no separator (the dense trailing block is huge).
+TEST(CholmodSolver, EliminateLastIsDroppedWhenItCostsTooMuchFill) {
+  std::mt19937 g(14);
+  const SpMat A = stencil27(8, g);
+  std::vector<int> half;
+  for (int r = 0; r < A.rows(); r += 2) half.push_back(r);
+  CholmodSolver s;
+  s.set_eliminate_last(half);
+  ASSERT_TRUE(s.compute(A).ok());
+  EXPECT_FALSE(s.eliminates_last());
+  const VecX b = VecX::Random(A.rows());
+  EXPECT_LT((s.solve(b) - MatX(A).llt().solve(b)).cwiseAbs().maxCoeff(), 1e-12);
 }

@@ -27,8 +27,12 @@ class CholmodSolver {
   /// Rows (and columns) to eliminate last, for the analyses that follow (empty: none). The
   /// ordering is then CHOLMOD's constrained AMD (CAMD) with these rows in the last set. Useful
   /// when inverse_gram's right-hand sides live on a fixed set of rows: forward substitution from
-  /// those rows then only reaches the factor's trailing block.
+  /// those rows then only reaches the factor's trailing block. A preference: the analysis keeps
+  /// CHOLMOD's unconstrained ordering when the constrained one would cost more than 5 % extra
+  /// factorization flops (eliminates_last() says which one it kept).
   void set_eliminate_last(std::vector<int> rows);
+  /// Whether the last analysis applied set_eliminate_last()'s constraint.
+  bool eliminates_last() const;
   /// Numeric factorization A = L L^T with the pattern given to analyze(). Returns not_spd (with
   /// the failing column) when A is not positive definite, not_finite for NaN/Inf entries.
   StatusReport factorize(const SpMat& A);

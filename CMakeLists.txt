@@ -69,7 +69,7 @@ target_compile_features(hyplan PUBLIC cxx_std_20)
 target_link_libraries(hyplan
   PUBLIC Eigen3::Eigen
   PRIVATE CHOLMOD::CHOLMOD ${urdfdom_LIBRARIES} assimp::assimp NLopt::nlopt yaml-cpp
-          nlohmann_json::nlohmann_json)
+          nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hyplan SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_options(hyplan PRIVATE -Wall -Wextra)
 set_target_properties(hyplan PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

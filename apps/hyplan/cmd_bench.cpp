@@ -127,6 +127,7 @@ void add_bench(CLI::App& app) {
                             {"constraint_rows_last", c.eliminates_last()}};
     };
     j["factors"] = {{"arm", factor_json(ws.arm.chol)}, {"tissue", factor_json(ws.tissue.chol)}};
+    j["blas"] = CholmodSolver::blas();
     j["constraints"] = rows.summary();
     j["contacts"] = contacts.summary();
     j["qp_iterations"] = iters.summary();

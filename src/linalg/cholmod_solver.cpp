@@ -1,6 +1,7 @@
 #include "hyplan/linalg/cholmod_solver.hpp"
 
 #include <cholmod.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +14,23 @@
 namespace hyplan {
 
 namespace {
+
+// Which BLAS CHOLMOD's supernodal kernels will call: the process's libblas.so.3 is whatever the
+// system's alternative points to (Debian: reference BLAS, OpenBLAS, BLIS, MKL), found by the
+// symbols each optimized library exports besides the BLAS ones.
+std::string detect_blas() {
+  using ConfigFn = char* (*)();
+  if (void* f = dlsym(RTLD_DEFAULT, "openblas_get_config"))
+    return std::string("OpenBLAS (") + reinterpret_cast<ConfigFn>(f)() + ")";
+  if (dlsym(RTLD_DEFAULT, "bli_info_get_version_str")) return "BLIS";
+  if (dlsym(RTLD_DEFAULT, "MKL_Get_Version")) return "MKL";
+  return "reference (or unrecognised)";
+}
+
+const std::string& blas_in_use() {
+  static const std::string name = detect_blas();
+  return name;
+}
 
 // G = YᵀY entry by entry (column dot products): no product temporary or blocking buffer on the heap
 template <class M>
@@ -62,6 +80,9 @@ struct CholmodSolver::Impl {
     // tissue 2.2 vs 4.3 ms; flops/nnz(L) 73 and 108), even at ×4 nodes (tissue 247), supernodal
     // wins at ×8 (tissue 429: the frame drops from ~250 to ~165 ms).
     common.supernodal = CHOLMOD_AUTO;
+    // The same switch serves an optimized BLAS: with OpenBLAS 0.3.21 (serial) the supernodal
+    // path is no faster at paper scale in the frame loop (tissue factorization 6.6 against 3.1 ms
+    // simplicial) and equal at ×4 nodes; it halves the ×8 tissue factorization (218 → 106 ms).
     common.supernodal_switch = 300;
     common.final_ll = 1;  // keep LL^T
   }
@@ -434,6 +455,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
 int CholmodSolver::rows() const { return impl_->n; }
 bool CholmodSolver::analyzed() const { return impl_->L != nullptr; }
 const std::vector<int>& CholmodSolver::permutation() const { return impl_->perm; }
+const std::string& CholmodSolver::blas() { return blas_in_use(); }
 bool CholmodSolver::eliminates_last() const { return impl_->last_applied; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }

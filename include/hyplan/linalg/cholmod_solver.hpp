@@ -5,6 +5,7 @@
 /// (cholmod_solve2), so a frame loop with a fixed pattern does not allocate.
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "hyplan/core/status.hpp"
@@ -31,6 +32,9 @@ class CholmodSolver {
   /// CHOLMOD's unconstrained ordering when the constrained one would cost more than 5 % extra
   /// factorization flops (eliminates_last() says which one it kept).
   void set_eliminate_last(std::vector<int> rows);
+  /// The BLAS the supernodal path calls (the process's libblas.so.3): "OpenBLAS (...)", "BLIS",
+  /// "MKL" or "reference (or unrecognised)" — large models' timings depend on it.
+  static const std::string& blas();
   /// Whether the last analysis applied set_eliminate_last()'s constraint.
   bool eliminates_last() const;
   /// Numeric factorization A = L L^T with the pattern given to analyze(). Returns not_spd (with

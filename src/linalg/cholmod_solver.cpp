@@ -96,42 +96,35 @@ struct CholmodSolver::Impl {
       if (*d) cholmod_free_dense(d, &common);
   }
 
-  // A as a CHOLMOD view without a copy: stype −1 makes CHOLMOD read the lower triangle only
-  // and ignore the stored upper one, so a fully stored symmetric A is passed as it is.
-  static cholmod_sparse view(const SpMat& A) {
-    HYPLAN_DEMAND(A.isCompressed());
-    cholmod_sparse s{};
-    s.nrow = static_cast<size_t>(A.rows());
-    s.ncol = static_cast<size_t>(A.cols());
-    s.nzmax = static_cast<size_t>(A.nonZeros());
-    s.p = const_cast<int*>(A.outerIndexPtr());
-    s.i = const_cast<int*>(A.innerIndexPtr());
-    s.nz = nullptr;
-    s.x = const_cast<double*>(A.valuePtr());
-    s.z = nullptr;
-    s.stype = -1;  // symmetric, lower triangle used
-    s.itype = CHOLMOD_INT;
-    s.xtype = CHOLMOD_REAL;
-    s.dtype = CHOLMOD_DOUBLE;
-    s.sorted = 1;
-    s.packed = 1;
-    return s;
-  }
-
-  cholmod_sparse view_s() {
+  // A CSC matrix as a CHOLMOD view without a copy (int indices, real values, sorted, packed).
+  static cholmod_sparse sparse_view(int n, size_t nnz, const int* p, const int* i, const double* x,
+                                    int stype) {
     cholmod_sparse v{};
     v.nrow = v.ncol = static_cast<size_t>(n);
-    v.nzmax = s_inner.size();
-    v.p = s_outer.data();
-    v.i = s_inner.data();
-    v.x = s_values.data();
-    v.stype = s_stype;
+    v.nzmax = nnz;
+    v.p = const_cast<int*>(p);
+    v.i = const_cast<int*>(i);
+    v.x = const_cast<double*>(x);
+    v.stype = stype;
     v.itype = CHOLMOD_INT;
     v.xtype = CHOLMOD_REAL;
     v.dtype = CHOLMOD_DOUBLE;
     v.sorted = 1;
     v.packed = 1;
     return v;
+  }
+
+  // A itself: stype −1 makes CHOLMOD read the lower triangle only and ignore the stored upper
+  // one, so a fully stored symmetric A is passed as it is.
+  static cholmod_sparse view(const SpMat& A) {
+    HYPLAN_DEMAND(A.isCompressed() && A.rows() == A.cols());
+    return sparse_view(static_cast<int>(A.rows()), static_cast<size_t>(A.nonZeros()),
+                       A.outerIndexPtr(), A.innerIndexPtr(), A.valuePtr(), -1);
+  }
+
+  // S = P A Pᵀ in the triangle the factorization path reads in place
+  cholmod_sparse view_s() {
+    return sparse_view(n, s_inner.size(), s_outer.data(), s_inner.data(), s_values.data(), s_stype);
   }
 
   // The triangle of S = P A Pᵀ (from A's lower triangle) and the slot of every entry of A.

@@ -85,7 +85,7 @@ TEST(CholmodSolver, ReportsNonFiniteAndPatternChange) {
 namespace {
 // (2r+1)³-point stencil on an n³ grid: r = 1 is the 27-point one; r = 3 on 10³ gives factors dense
 // enough for CHOLMOD's supernodal path
-SpMat stencil27(int n, std::mt19937& g, int rad = 1) {
+SpMat grid_stencil(int n, std::mt19937& g, int rad = 1) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   auto id = [n](int i, int j, int k) { return i + n * (j + n * k); };
   std::vector<Triplet> t;
@@ -123,7 +123,7 @@ MatX rows_rhs(int n, const std::vector<int>& rows, int cols, std::mt19937& g) {
 TEST(CholmodSolver, InverseGramMatchesDenseOnBothFactorKinds) {
   std::mt19937 g(11);
   for (int n : {6, 10}) {
-    const SpMat A = stencil27(n, g, n == 6 ? 1 : 3);
+    const SpMat A = grid_stencil(n, g, n == 6 ? 1 : 3);
     CholmodSolver s;
     ASSERT_TRUE(s.compute(A).ok());
     EXPECT_EQ(s.supernodal(), n == 10) << "n = " << n;  // which path each matrix is meant to take
@@ -144,7 +144,7 @@ TEST(CholmodSolver, InverseGramMatchesDenseOnBothFactorKinds) {
 // are unchanged (to rounding) by the constraint.
 TEST(CholmodSolver, EliminateLastOrdersTheGivenRowsLast) {
   std::mt19937 g(12);
-  const SpMat A = stencil27(8, g);
+  const SpMat A = grid_stencil(8, g);
   const int n = static_cast<int>(A.rows());
   // the middle plane k = 4 of the 8³ grid: a separator, so putting it last costs no extra fill
   // (CAMD: 1.47·10⁶ flops against 1.67·10⁶ for CHOLMOD's unconstrained choice)
@@ -195,7 +195,7 @@ TEST(CholmodSolver, AlternatingSingleAndBlockSolvesStayCorrect) {
 // rows of a 3-D grid, put last, are no separator (the dense trailing block is huge).
 TEST(CholmodSolver, EliminateLastIsDroppedWhenItCostsTooMuchFill) {
   std::mt19937 g(14);
-  const SpMat A = stencil27(8, g);
+  const SpMat A = grid_stencil(8, g);
   std::vector<int> half;
   for (int r = 0; r < A.rows(); r += 2) half.push_back(r);
   CholmodSolver s;

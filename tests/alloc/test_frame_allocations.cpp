@@ -78,11 +78,14 @@ int posix_memalign(void** out, size_t al, size_t n) {
 
 using namespace hyplan;
 
-// After the default scene's insertion, the alignment frames on T1: count the allocations of every
-// frame whose contact set has the same size as the previous frame's.
-TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
+// After the scene's insertion, the alignment frames on every target: count the allocations of
+// every frame whose contact set has the same size as the previous frame's. Run on the default scene
+// and on a refined one (other node counts, so other sizes everywhere).
+class FrameAllocations : public ::testing::TestWithParam<std::vector<std::string>> {};
+
+TEST_P(FrameAllocations, StableContactFramesAllocateNothing) {
   const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
-  const scene::SceneSpec sc = scene::load_scene(path);
+  const scene::SceneSpec sc = scene::load_scene(path, GetParam());
   const scene::SceneAssets assets = scene::load_scene_assets(sc);
   const PlanSettings s = scene::plan_settings(sc);
   const std::unique_ptr<PlanModel> m = scene::build_plan_model(sc, assets, 0.0);
@@ -154,3 +157,13 @@ TEST(FrameAllocations, StableContactFramesOfTheDefaultScene) {
   EXPECT_EQ(collision, 0);
   EXPECT_EQ(worst, 0) << "heap allocations in a frame with a stable contact set";
 }
+
+INSTANTIATE_TEST_SUITE_P(
+    Scenes, FrameAllocations,
+    ::testing::Values(std::vector<std::string>{},
+                      std::vector<std::string>{"soft_part.cylinder.layers=14",
+                                               "soft_part.cylinder.nodes_per_layer=25",
+                                               "patient.grid_nodes=[8,7,5]"}),
+    [](const ::testing::TestParamInfo<std::vector<std::string>>& info) {
+      return info.param.empty() ? std::string("DefaultScene") : std::string("RefinedScene");
+    });

@@ -73,6 +73,7 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}"
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$here/tests/fuzz/lsan.supp}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 # -jobs=N writes fuzz-K.log into the working directory: keep those in the build directory
+# (so relative paths among the extra libFuzzer flags resolve from the build directory too)
 cd "$BUILD_DIR"
 # timeout: a hang is a finding; rss/malloc limit: an input that makes hyplan allocate gigabytes is too
 exec "$BUILD_DIR/fuzz/fuzz_$target" -max_total_time="$seconds" -timeout="${FUZZ_TIMEOUT:-10}" \

@@ -15,16 +15,27 @@ namespace hyplan {
 
 namespace {
 
-// Which BLAS CHOLMOD's supernodal kernels will call: the process's libblas.so.3 is whatever the
-// system's alternative points to (Debian: reference BLAS, OpenBLAS, BLIS, MKL), found by the
-// symbols each optimized library exports besides the BLAS ones.
+// Which BLAS CHOLMOD's supernodal kernels call: the library that dgemm_ resolves to in this
+// process (the system's libblas.so.3 alternative — reference BLAS, OpenBLAS, BLIS, MKL — or a
+// preloaded one), named by the symbols that library exports besides the BLAS ones.
 std::string detect_blas() {
-  using ConfigFn = char* (*)();
-  if (void* f = dlsym(RTLD_DEFAULT, "openblas_get_config"))
-    return std::string("OpenBLAS (") + reinterpret_cast<ConfigFn>(f)() + ")";
-  if (dlsym(RTLD_DEFAULT, "bli_info_get_version_str")) return "BLIS";
-  if (dlsym(RTLD_DEFAULT, "MKL_Get_Version")) return "MKL";
-  return "reference (or unrecognised)";
+  void* dgemm = dlsym(RTLD_DEFAULT, "dgemm_");
+  Dl_info info{};
+  if (!dgemm || !dladdr(dgemm, &info) || !info.dli_fname) return "unknown (no dgemm_ loaded)";
+  const std::string file = info.dli_fname;
+  void* lib = dlopen(info.dli_fname, RTLD_LAZY | RTLD_NOLOAD);
+  std::string name = "reference (or unrecognised)";
+  if (lib) {
+    using ConfigFn = char* (*)();
+    if (void* f = dlsym(lib, "openblas_get_config"))
+      name = std::string("OpenBLAS (") + reinterpret_cast<ConfigFn>(f)() + ")";
+    else if (dlsym(lib, "bli_info_get_version_str"))
+      name = "BLIS";
+    else if (dlsym(lib, "MKL_Get_Version"))
+      name = "MKL";
+    dlclose(lib);
+  }
+  return name + ", " + file;
 }
 
 const std::string& blas_in_use() {
@@ -221,7 +232,11 @@ void CholmodSolver::analyze(const SpMat& A) {
     const double fl_free = m.common.fl;
     std::vector<int> cmember(m.n, 0), user_perm(m.n);
     for (int r : m.last) {
-      HYPLAN_DEMAND(r < m.n);
+      if (r >= m.n) {
+        cholmod_free_factor(&L0, &m.common);
+        HYPLAN_THROW_UNLESS(false, "CholmodSolver: row " << r << " to eliminate last is outside the "
+                                                         << m.n << "x" << m.n << " matrix");
+      }
       cmember[r] = 1;
     }
     const int ok = cholmod_camd(&s, nullptr, 0, cmember.data(), user_perm.data(), &m.common);
@@ -272,16 +287,19 @@ void CholmodSolver::analyze(const SpMat& A) {
 void CholmodSolver::set_eliminate_last(std::vector<int> rows) {
   std::sort(rows.begin(), rows.end());
   rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
-  for (int r : rows) HYPLAN_DEMAND(r >= 0);
+  for (int r : rows)
+    HYPLAN_THROW_UNLESS(r >= 0, "CholmodSolver: row " << r << " to eliminate last is negative");
   Impl& m = *impl_;
   if (rows == m.last) return;
   m.last = std::move(rows);
-  if (m.L) {  // analyzed for another ordering: analyze again at the next compute()
+  if (m.L) {  // analyzed for another ordering: forget it, compute() analyzes again
     cholmod_free_factor(&m.L, &m.common);
     m.free_workspaces();
     m.factorized = false;
     m.pattern_outer.clear();
     m.pattern_inner.clear();
+    m.perm.clear();
+    m.last_applied = false;
   }
 }
 

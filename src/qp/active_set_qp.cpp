@@ -488,10 +488,12 @@ void validate(const QpProblem& p) {
   HYPLAN_THROW_UNLESS(all_finite(p.H), "QP: H has a NaN or infinite entry");
   HYPLAN_THROW_UNLESS(p.g.allFinite(), "QP: g has a NaN or infinite entry");
   HYPLAN_THROW_UNLESS(all_finite(p.A), "QP: A has a NaN or infinite entry");
-  const double hn = std::max(1.0, p.H.cwiseAbs().maxCoeff());
-  HYPLAN_THROW_UNLESS((p.H - p.H.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * hn,
-                      "QP: H expected symmetric, max |H - H^T| = "
-                          << (p.H - p.H.transpose()).cwiseAbs().maxCoeff());
+  if (n > 0) {  // (maxCoeff of an empty matrix is undefined)
+    const double hn = std::max(1.0, p.H.cwiseAbs().maxCoeff());
+    HYPLAN_THROW_UNLESS((p.H - p.H.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * hn,
+                        "QP: H expected symmetric, max |H - H^T| = "
+                            << (p.H - p.H.transpose()).cwiseAbs().maxCoeff());
+  }
   validate_bounds(p.lbA, p.ubA, "lbA", "ubA");
   validate_bounds(p.lb, p.ub, "lb", "ub");
 }
@@ -511,6 +513,15 @@ QpResult ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm) {
 
 void ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm, QpResult& result) {
   validate(problem);
+  // every input check before the solver's state changes: a throw leaves the last solve intact
+  if (warm.x)
+    HYPLAN_THROW_UNLESS(warm.x->size() == problem.n() && warm.x->allFinite(),
+                        "QP warm start: x expected " << problem.n() << " finite entries");
+  if (warm.working_set)
+    HYPLAN_THROW_UNLESS(static_cast<int>(warm.working_set->rows.size()) == problem.m() &&
+                            static_cast<int>(warm.working_set->bounds.size()) == problem.n(),
+                        "QP warm start: working set expected sizes " << problem.m() << "/"
+                                                                     << problem.n());
   Impl& s = *impl_;
   s.p = problem;
   if (s.p.A.rows() == 0) s.p.A.resize(0, problem.n());
@@ -525,14 +536,6 @@ void ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm, QpRes
   s.infeasible_input = false;
   for (int i = 0; i < s.m; ++i)  // an empty row must hold 0 within its bounds
     if (s.rownorm(i) == 0.0 && (s.p.lbA(i) > 0.0 || s.p.ubA(i) < 0.0)) s.infeasible_input = true;
-  if (warm.x)
-    HYPLAN_THROW_UNLESS(warm.x->size() == s.n && warm.x->allFinite(),
-                        "QP warm start: x expected " << s.n << " finite entries");
-  if (warm.working_set)
-    HYPLAN_THROW_UNLESS(static_cast<int>(warm.working_set->rows.size()) == s.m &&
-                            static_cast<int>(warm.working_set->bounds.size()) == s.n,
-                        "QP warm start: working set expected sizes " << s.m << "/" << s.n);
-
   // factorize H, or H + ρI when H is only semidefinite
   // scale of H: the largest diagonal entry (relative, so that a uniformly scaled problem is
   // treated the same way); an all-zero H (an LP) uses 1
@@ -548,8 +551,10 @@ void ActiveSetQp::solve(const QpProblem& problem, const QpWarmStart& warm, QpRes
     s.Hr = s.p.H;
     s.Hr.diagonal().array() += s.rho;
     s.llt.compute(s.Hr);
-    HYPLAN_THROW_UNLESS(s.llt.info() == Eigen::Success,
-                        "QP: H expected positive semidefinite; Cholesky of H + rho I failed");
+    if (s.llt.info() != Eigen::Success) {
+      s.J.resize(0, 0);  // no usable factorization: a hot start now says "no previous solve"
+      HYPLAN_THROW_UNLESS(false, "QP: H expected positive semidefinite; Cholesky of H + rho I failed");
+    }
   }
   s.reset_factor();
   s.x.setZero(s.n);

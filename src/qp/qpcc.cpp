@@ -294,7 +294,7 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
   bool have_best = false;
   double best_obj = kInf;
   // every buffer a branch can touch is sized now, so that no later branch (pivot, fallback,
-  // relaxation) allocates in a frame whose sizes did not change
+  // relaxation) allocates in a frame whose sizes did not change (failure messages aside)
   {
     const int n = k + c, m = c + k + 1;
     for (QpResult* r : {&w.cur, &w.trial, &w.rel}) {
@@ -305,7 +305,8 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
       r->working_set.bounds.resize(n);
       r->cause.reserve(160);
     }
-    w.visited.flat.reserve(static_cast<size_t>(settings.max_pivots + 8) * c);
+    // at most: the start, its 4 fallbacks, and per pivot round up to c neighbours tried
+    w.visited.flat.reserve((static_cast<size_t>(std::max(settings.max_pivots, 0) + 1) * c + 5) * c);
     w.want.reserve(c);
     w.alts.resize(4);
     for (auto& a : w.alts) a.reserve(c);

@@ -278,3 +278,31 @@ TEST(LcpReader, ReadsTheSameAsTheReferenceText) {
   EXPECT_EQ(c.M(0, 1), 1.0);
   EXPECT_EQ(c.M(1, 1), 3.0);
 }
+
+// The in-place form with one result reused over problems of changing sizes gives the value form's
+// answers bit for bit (the frame loop reuses one result).
+TEST(GaussSeidel, ReusedResultGivesTheSameAnswers) {
+  std::mt19937 gen(6);
+  std::normal_distribution<double> N(0.0, 1.0);
+  GsResult reused;
+  for (int trial = 0; trial < 20; ++trial) {
+    const int dofs = 20, n = 2 + trial % 9;
+    MatX B = MatX::NullaryExpr(dofs, dofs, [&] { return N(gen); });
+    const MatX A = B * B.transpose() + dofs * MatX::Identity(dofs, dofs);
+    const MatX H = MatX::NullaryExpr(n, dofs, [&] { return N(gen); });
+    const MatX W = H * A.llt().solve(H.transpose());
+    const VecX d0 = VecX::NullaryExpr(n, [&] { return N(gen); });
+    const std::vector<RowType> types(n, RowType::signorini);
+    GsSettings st;
+    st.max_iterations = trial % 4 == 3 ? 2 : 100000;  // some end at the sweep cap
+    const VecX warm = trial % 2 ? VecX(VecX::Constant(n, 0.1)) : VecX();
+    const GsResult ref = solve_gauss_seidel(W, d0, types, st, warm);
+    solve_gauss_seidel(W, d0, types, st, warm, reused);
+    EXPECT_EQ(ref.status, reused.status) << trial;
+    EXPECT_EQ(ref.iterations, reused.iterations) << trial;
+    EXPECT_EQ(ref.residual, reused.residual) << trial;
+    EXPECT_EQ(ref.cause, reused.cause) << trial;
+    ASSERT_EQ(ref.lambda.size(), reused.lambda.size());
+    for (int i = 0; i < n; ++i) EXPECT_EQ(ref.lambda(i), reused.lambda(i)) << trial;
+  }
+}

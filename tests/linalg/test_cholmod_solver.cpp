@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <random>
 
+#include "hyplan/core/check.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
 
 using namespace hyplan;
@@ -175,8 +176,9 @@ TEST(CholmodSolver, EliminateLastOrdersTheGivenRowsLast) {
   EXPECT_LT((G1 - G2).cwiseAbs().maxCoeff(), 1e-12 * G1.cwiseAbs().maxCoeff());
 }
 
-// One-column and block solves alternate on one solver (CHOLMOD's solve workspaces are kept per
-// column count and relabelled between calls): every answer still matches the dense solve.
+// One-column and block solves alternate on one solver (two sets of CHOLMOD solve workspaces, the
+// simplicial one relabelled before each call): every answer still matches the dense solve. That
+// the relabel saves the reallocation is checked by tests/alloc (a CHOLMOD solve: 0 allocations).
 TEST(CholmodSolver, AlternatingSingleAndBlockSolvesStayCorrect) {
   std::mt19937 g(13);
   const SpMat A = laplacian3d(7, 0.2, g);
@@ -204,4 +206,25 @@ TEST(CholmodSolver, EliminateLastIsDroppedWhenItCostsTooMuchFill) {
   EXPECT_FALSE(s.eliminates_last());
   const VecX b = VecX::Random(A.rows());
   EXPECT_LT((s.solve(b) - MatX(A).llt().solve(b)).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+// A non-positive pivot is reported on A's own row/column (not the factor's elimination step), also
+// under a constrained ordering; bad rows for set_eliminate_last are input errors, not aborts.
+TEST(CholmodSolver, NotPositiveDefiniteNamesTheRowOfAAndBadRowsAreInputErrors) {
+  std::mt19937 g(15);
+  SpMat A = laplacian3d(4, 0.1, g);
+  A.makeCompressed();
+  const int bad = 37;
+  A.coeffRef(bad, bad) = -5.0;
+  for (bool constrained : {false, true}) {
+    CholmodSolver s;
+    if (constrained) s.set_eliminate_last({bad, 3, 9});
+    const StatusReport st = s.compute(A);
+    ASSERT_EQ(st.status, NumericStatus::not_spd);
+    EXPECT_NE(st.cause.find("row/column 37 of 64"), std::string::npos) << st.cause;
+  }
+  CholmodSolver s;
+  EXPECT_THROW(s.set_eliminate_last({-1}), InputError);
+  s.set_eliminate_last({500});
+  EXPECT_THROW((void)s.compute(laplacian3d(4, 0.1, g)), InputError);
 }

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -485,4 +486,98 @@ TEST(QpCaseReader, OversizedProblemIsRejectedBeforeAllocating) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("n <= 4000"), std::string::npos) << e.what();
   }
+}
+
+namespace {
+bool same_bits(const VecX& a, const VecX& b) {
+  return a.size() == b.size() && (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+}
+void expect_same(const QpResult& a, const QpResult& b, const std::string& what) {
+  EXPECT_EQ(a.status, b.status) << what;
+  EXPECT_EQ(a.iterations, b.iterations) << what;
+  EXPECT_EQ(a.outer_iterations, b.outer_iterations) << what;
+  EXPECT_TRUE(same_bits(a.x, b.x)) << what;
+  EXPECT_TRUE(same_bits(a.y_A, b.y_A)) << what;
+  EXPECT_TRUE(same_bits(a.y_x, b.y_x)) << what;
+  EXPECT_EQ(a.objective, b.objective) << what;
+  EXPECT_EQ(a.working_set.rows, b.working_set.rows) << what;
+  EXPECT_EQ(a.working_set.bounds, b.working_set.bounds) << what;
+  EXPECT_EQ(a.regularized, b.regularized) << what;
+  EXPECT_EQ(a.cause, b.cause) << what;
+}
+}  // namespace
+
+// One solver and one result reused over problems of changing sizes, definite and semidefinite,
+// feasible and not, cold, warm and hot: every answer is bit for bit the one of a fresh solver (the
+// frame loop relies on this to reuse its buffers without changing the plan).
+TEST(ActiveSetQp, ReusedSolverAndResultGiveTheFreshSolversAnswers) {
+  std::mt19937 gen(21);
+  std::normal_distribution<double> N(0.0, 1.0);
+  ActiveSetQp reused;
+  QpResult out;
+  int infeasible = 0, semidefinite = 0;
+  for (int trial = 0; trial < 120; ++trial) {
+    const int n = 2 + trial % 17, m = trial % 13;
+    const int rank = trial % 3 == 0 ? std::max(1, n - 2) : n;
+    QpProblem p = random_qp(gen, n, m, rank, trial % 4 == 1);
+    if (trial % 6 == 5 && m > 0) {  // an infeasible last row: lbA above what the bounds allow
+      p.lbA(m - 1) = 1e6;
+      p.ubA(m - 1) = kInf;
+    }
+    if (trial % 6 == 3 && m > 1) {  // infeasible only together: row m−1 = row 0 moved past it
+      p.A.row(m - 1) = p.A.row(0);
+      const double top = std::isfinite(p.ubA(0)) ? p.ubA(0) : p.lbA(0) + 1.0;
+      p.ubA(0) = top;
+      p.lbA(m - 1) = top + 1e-3;
+      p.ubA(m - 1) = kInf;
+    }
+    // many active bounds (so that a solve adds more constraints than the refresh period)
+    if (trial % 2) p.g *= 50.0;
+    QpWarmStart warm;
+    if (trial % 5 == 2) warm.x = VecX::NullaryExpr(n, [&] { return N(gen); });
+    const std::string what = "trial " + std::to_string(trial);
+    ActiveSetQp fresh;
+    const QpResult ref = fresh.solve(p, warm);
+    reused.solve(p, warm, out);
+    expect_same(ref, out, what);
+    infeasible += ref.status == QpStatus::infeasible;
+    semidefinite += ref.regularized;
+    // then a hot start with a new g and shifted bounds
+    const VecX g2 = p.g + 0.1 * VecX::NullaryExpr(n, [&] { return N(gen); });
+    const QpResult ref_hot = fresh.hot_start(g2, p.lbA, p.ubA, p.lb.array() - 0.1, p.ub);
+    reused.hot_start(g2, p.lbA, p.ubA, p.lb.array() - 0.1, p.ub, out);
+    expect_same(ref_hot, out, what + " (hot start)");
+  }
+  EXPECT_GT(infeasible, 3);
+  EXPECT_GT(semidefinite, 3);
+}
+
+// An empty problem (no variables) is solved, not a crash.
+TEST(ActiveSetQp, EmptyProblemIsOptimal) {
+  QpProblem p;
+  p.H.resize(0, 0);
+  p.g.resize(0);
+  p.A.resize(0, 0);
+  p.lbA.resize(0);
+  p.ubA.resize(0);
+  p.lb.resize(0);
+  p.ub.resize(0);
+  const QpResult r = solve_qp(p);
+  EXPECT_EQ(r.status, QpStatus::optimal);
+  EXPECT_EQ(r.x.size(), 0);
+}
+
+// A failed solve (bad warm start) leaves the solver's last problem intact for a hot start.
+TEST(ActiveSetQp, RejectedWarmStartKeepsTheLastSolve) {
+  std::mt19937 gen(22);
+  QpProblem p = random_qp(gen, 4, 3, 4, false);
+  ActiveSetQp s;
+  const QpResult first = s.solve(p);
+  QpWarmStart bad;
+  bad.x = VecX::Zero(7);  // wrong size
+  QpProblem other = random_qp(gen, 6, 2, 6, false);
+  EXPECT_THROW(s.solve(other, bad), InputError);
+  const QpResult again = s.hot_start(p.g, p.lbA, p.ubA, p.lb, p.ub);  // still the 4-variable QP
+  EXPECT_EQ(again.x.size(), 4);
+  EXPECT_LE((again.x - first.x).lpNorm<Eigen::Infinity>(), 1e-12);
 }

@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <random>
 
@@ -252,4 +253,58 @@ TEST(Qpcc, BadInputThrows) {
   bad = p;
   bad.W_c(0, 0) = std::nan("");
   EXPECT_THROW(solve_qpcc(bad, VecX::Zero(3)), InputError);
+}
+
+// A workspace and a result reused frame after frame (carry_working_set = false, as the planner
+// uses them), over problems of changing sizes and kinds: bit for bit the fresh solver's answers.
+TEST(Qpcc, ReusedWorkspaceAndResultGiveTheFreshSolversAnswers) {
+  std::mt19937 gen(31);
+  QpccWorkspace ws;
+  ws.carry_working_set = false;
+  QpccResult out;
+  int feasible = 0, pivoted = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const int k = 1 + trial % 4, c = trial % 9, e = 3;
+    const double fmax = trial % 3 == 0 ? 0.5 : 5.0;
+    const QpccProblem p = random_qpcc(gen, k, c, e, fmax, trial % 5 == 4 ? 0.1 : 0.0);
+    const VecX guess = c ? gauss_seidel_guess(p) : VecX();
+    const QpccResult ref = solve_qpcc(p, guess);
+    ws.solver.set_settings(QpccSettings{}.qp);
+    solve_qpcc(p, guess, QpccSettings{}, ws, out);
+    const std::string what = "trial " + std::to_string(trial);
+    EXPECT_EQ(ref.stop, out.stop) << what;
+    EXPECT_EQ(ref.feasible, out.feasible) << what;
+    EXPECT_EQ(ref.active, out.active) << what;
+    EXPECT_EQ(ref.pivots, out.pivots) << what;
+    EXPECT_EQ(ref.branches_solved, out.branches_solved) << what;
+    EXPECT_EQ(ref.qp_iterations, out.qp_iterations) << what;
+    ASSERT_EQ(ref.lambda.size(), out.lambda.size()) << what;
+    EXPECT_TRUE(ref.lambda.size() == 0 ||
+                std::memcmp(ref.lambda.data(), out.lambda.data(), sizeof(double) * ref.lambda.size()) == 0)
+        << what;
+    EXPECT_EQ(ref.objective, out.objective) << what;
+    EXPECT_EQ(ref.max_violation, out.max_violation) << what;
+    EXPECT_EQ(ref.cause, out.cause) << what;
+    feasible += ref.feasible;
+    pivoted += ref.pivots > 0;
+  }
+  EXPECT_GT(feasible, 20);
+  EXPECT_GT(pivoted, 5);
+}
+
+// No actuators and no contacts: the QPCC has no unknowns and returns the free motion's error.
+TEST(Qpcc, NoUnknownsIsFeasible) {
+  QpccProblem p;
+  p.W_e = MatX::Zero(3, 0);
+  p.W_a = MatX::Zero(0, 0);
+  p.W_c = MatX::Zero(0, 0);
+  p.delta0_e = Vec3(0.1, -0.2, 0.3);
+  p.delta0_a.resize(0);
+  p.delta0_c.resize(0);
+  p.delta_a_lo.resize(0);
+  p.delta_a_hi.resize(0);
+  const QpccResult r = solve_qpcc(p, VecX());
+  EXPECT_TRUE(r.feasible);
+  EXPECT_EQ(r.lambda.size(), 0);
+  EXPECT_NEAR(r.effector_error, p.delta0_e.norm(), 1e-15);
 }

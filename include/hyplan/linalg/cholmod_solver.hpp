@@ -30,10 +30,13 @@ class CholmodSolver {
   /// when inverse_gram's right-hand sides live on a fixed set of rows: forward substitution from
   /// those rows then only reaches the factor's trailing block. A preference: the analysis keeps
   /// CHOLMOD's unconstrained ordering when the constrained one would cost more than 5 % extra
-  /// factorization flops (eliminates_last() says which one it kept).
+  /// factorization flops (eliminates_last() says which one it kept). Changing the set discards
+  /// the current analysis and factor: call compute() (or analyze()) next. Negative rows throw
+  /// InputError here, rows outside the matrix at the analysis.
   void set_eliminate_last(std::vector<int> rows);
-  /// The BLAS the supernodal path calls (the process's libblas.so.3): "OpenBLAS (...)", "BLIS",
-  /// "MKL" or "reference (or unrecognised)" — large models' timings depend on it.
+  /// The BLAS the supernodal path calls — the library dgemm_ resolves to in this process — as
+  /// "OpenBLAS (config)", "BLIS", "MKL" or "reference (or unrecognised)", then its file. Large
+  /// models' timings depend on it.
   static const std::string& blas();
   /// Whether the last analysis applied set_eliminate_last()'s constraint.
   bool eliminates_last() const;

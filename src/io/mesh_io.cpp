@@ -351,9 +351,12 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
                                                       << ": the file asks for more memory than "
                                                          "this machine has (corrupt element count?)");
   }
-  HYPLAN_THROW_UNLESS(
-      scene != nullptr && scene->mRootNode != nullptr,
-      "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
+  auto require_scene = [&] {
+    HYPLAN_THROW_UNLESS(
+        scene != nullptr && scene->mRootNode != nullptr,
+        "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
+  };
+  require_scene();
   for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
     aiMesh* mesh = scene->mMeshes[m];  // owned by the importer, which post-processes it below
     unsigned types = 0;
@@ -370,9 +373,7 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path, const MeshRea
   }
   scene = importer.ApplyPostProcessing(aiProcess_RemoveComponent | aiProcess_Triangulate |
                                        aiProcess_JoinIdenticalVertices);
-  HYPLAN_THROW_UNLESS(
-      scene != nullptr && scene->mRootNode != nullptr,
-      "read_triangle_mesh: " << name << ": cannot read: " << importer.GetErrorString());
+  require_scene();
 
   std::vector<Vec3> verts;
   std::vector<std::array<int, 3>> faces;

@@ -138,6 +138,48 @@ struct CholmodSolver::Impl {
     return sparse_view(n, s_inner.size(), s_outer.data(), s_inner.data(), s_values.data(), s_stype);
   }
 
+  // cholmod_analyze with one ordering method, no postorder (it could move rows the ordering put
+  // last, or reorder a given permutation) and the given supernodal choice; Common is restored.
+  cholmod_factor* analyze_ordered(cholmod_sparse* A, int ordering, int* user_perm, int supernodal) {
+    const int nmethods = common.nmethods, ordering0 = common.method[0].ordering;
+    const int postorder0 = common.postorder, supernodal0 = common.supernodal;
+    common.nmethods = 1;
+    common.method[0].ordering = ordering;
+    common.postorder = 0;
+    common.supernodal = supernodal;
+    cholmod_factor* F = cholmod_analyze_p(A, user_perm, nullptr, 0, &common);
+    common.nmethods = nmethods;
+    common.method[0].ordering = ordering0;
+    common.postorder = postorder0;
+    common.supernodal = supernodal0;
+    return F;
+  }
+
+  // The solve workspaces and permuted right-hand side for nc columns (two sets: cholmod_solve2
+  // reallocates its workspaces whenever the column count changes).
+  struct SolveSet {
+    cholmod_dense **X, **Y, **E;
+    MatX* Bp;
+  };
+  SolveSet solve_set(Eigen::Index nc) {
+    return nc == 1 ? SolveSet{&X1, &Y1, &E1, &Bp1} : SolveSet{&X, &Y, &E, &Bp};
+  }
+  // P B into the set's buffer, as a CHOLMOD dense view
+  cholmod_dense permuted_rhs(ConstRef<MatX> B, const SolveSet& ws) {
+    MatX& Bp = *ws.Bp;
+    Bp.resize(n, B.cols());
+    for (int k = 0; k < n; ++k) Bp.row(k) = B.row(perm[k]);
+    cholmod_dense b{};
+    b.nrow = static_cast<size_t>(n);
+    b.ncol = static_cast<size_t>(B.cols());
+    b.nzmax = b.nrow * b.ncol;
+    b.d = b.nrow;
+    b.x = Bp.data();
+    b.xtype = CHOLMOD_REAL;
+    b.dtype = CHOLMOD_DOUBLE;
+    return b;
+  }
+
   // The triangle of S = P A Pᵀ (from A's lower triangle) and the slot of every entry of A.
   void build_permuted(const SpMat& A) {
     std::vector<int> pinv(n);
@@ -241,15 +283,7 @@ void CholmodSolver::analyze(const SpMat& A) {
     }
     const int ok = cholmod_camd(&s, nullptr, 0, cmember.data(), user_perm.data(), &m.common);
     HYPLAN_DEMAND(ok);
-    const int nmethods = m.common.nmethods, ordering0 = m.common.method[0].ordering;
-    const int postorder = m.common.postorder;
-    m.common.nmethods = 1;
-    m.common.method[0].ordering = CHOLMOD_GIVEN;
-    m.common.postorder = 0;  // a postorder could move rows of the last set forward
-    cholmod_factor* Lc = cholmod_analyze_p(&s, user_perm.data(), nullptr, 0, &m.common);
-    m.common.nmethods = nmethods;
-    m.common.method[0].ordering = ordering0;
-    m.common.postorder = postorder;
+    cholmod_factor* Lc = m.analyze_ordered(&s, CHOLMOD_GIVEN, user_perm.data(), m.common.supernodal);
     HYPLAN_DEMAND(Lc != nullptr);
     if (m.common.fl <= Impl::kLastFlopRatio * fl_free) {
       cholmod_free_factor(&L0, &m.common);
@@ -267,18 +301,8 @@ void CholmodSolver::analyze(const SpMat& A) {
   //    fill-reducing ordering, so the symbolic factor is the same as the first one's)
   m.s_stype = super ? -1 : 1;
   m.build_permuted(*Ap);
-  const int nmethods = m.common.nmethods, ordering0 = m.common.method[0].ordering;
-  const int postorder = m.common.postorder, supernodal = m.common.supernodal;
-  m.common.nmethods = 1;
-  m.common.method[0].ordering = CHOLMOD_NATURAL;
-  m.common.postorder = 0;
-  m.common.supernodal = super ? CHOLMOD_SUPERNODAL : CHOLMOD_SIMPLICIAL;
   cholmod_sparse sv = m.view_s();
-  m.L = cholmod_analyze(&sv, &m.common);
-  m.common.nmethods = nmethods;
-  m.common.method[0].ordering = ordering0;
-  m.common.postorder = postorder;
-  m.common.supernodal = supernodal;
+  m.L = m.analyze_ordered(&sv, CHOLMOD_NATURAL, nullptr, super ? CHOLMOD_SUPERNODAL : CHOLMOD_SIMPLICIAL);
   HYPLAN_DEMAND(m.L != nullptr && m.L->ordering == CHOLMOD_NATURAL);
   m.pattern_outer.assign(Ap->outerIndexPtr(), Ap->outerIndexPtr() + m.n + 1);
   m.pattern_inner.assign(Ap->innerIndexPtr(), Ap->innerIndexPtr() + Ap->nonZeros());
@@ -349,20 +373,9 @@ void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {
   const Eigen::Index nc = B.cols();
   if (nc == 0) return;
   // S x' = P b with x = Pᵀ x' (the factor is of S = P A Pᵀ)
-  MatX& Bp = nc == 1 ? m.Bp1 : m.Bp;
-  Bp.resize(m.n, nc);
-  for (int k = 0; k < m.n; ++k) Bp.row(k) = B.row(m.perm[k]);
-  cholmod_dense b{};
-  b.nrow = static_cast<size_t>(m.n);
-  b.ncol = static_cast<size_t>(nc);
-  b.nzmax = b.nrow * b.ncol;
-  b.d = b.nrow;
-  b.x = Bp.data();
-  b.z = nullptr;
-  b.xtype = CHOLMOD_REAL;
-  b.dtype = CHOLMOD_DOUBLE;
-  cholmod_dense** Xw = nc == 1 ? &m.X1 : &m.X;
-  cholmod_dense** Yw = nc == 1 ? &m.Y1 : &m.Y;
+  const Impl::SolveSet set = m.solve_set(nc);
+  cholmod_dense b = m.permuted_rhs(B, set);
+  cholmod_dense** Yw = set.Y;
   if (!m.L->is_super && *Yw) {
     // The simplicial solve asks for its workspace Y as max(4, ncol) × n but leaves it labelled
     // with the column count it last used (1 × n for one right-hand side), so the next call
@@ -374,10 +387,10 @@ void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {
       (*Yw)->d = nr;
     }
   }
-  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, Xw, nullptr, Yw, nc == 1 ? &m.E1 : &m.E, &m.common);
-  HYPLAN_DEMAND(*Xw != nullptr);
-  const double* xs = static_cast<const double*>((*Xw)->x);
-  const Eigen::Index ld = static_cast<Eigen::Index>((*Xw)->d);
+  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, set.X, nullptr, Yw, set.E, &m.common);
+  HYPLAN_DEMAND(*set.X != nullptr);
+  const double* xs = static_cast<const double*>((*set.X)->x);
+  const Eigen::Index ld = static_cast<Eigen::Index>((*set.X)->d);
   for (int k = 0; k < m.n; ++k)
     for (Eigen::Index j = 0; j < nc; ++j) X(m.perm[k], j) = xs[k + j * ld];
 }
@@ -408,23 +421,12 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   if (nc == 0) return;
   if (m.L->is_super) {
     // supernodal factor: Y = L⁻¹ (P B) by one CHOLMOD solve, G = YᵀY
-    MatX& Bp = nc == 1 ? m.Bp1 : m.Bp;
-    Bp.resize(n, nc);
-    for (int k = 0; k < n; ++k) Bp.row(k) = B.row(m.perm[k]);
-    cholmod_dense b{};
-    b.nrow = static_cast<size_t>(n);
-    b.ncol = static_cast<size_t>(nc);
-    b.nzmax = b.nrow * b.ncol;
-    b.d = b.nrow;
-    b.x = Bp.data();
-    b.xtype = CHOLMOD_REAL;
-    b.dtype = CHOLMOD_DOUBLE;
-    cholmod_dense** Xw = nc == 1 ? &m.X1 : &m.X;
-    cholmod_solve2(CHOLMOD_L, m.L, &b, nullptr, Xw, nullptr, nc == 1 ? &m.Y1 : &m.Y,
-                   nc == 1 ? &m.E1 : &m.E, &m.common);
-    HYPLAN_DEMAND(*Xw != nullptr);
-    const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>((*Xw)->x), n, nc,
-                                                            Eigen::OuterStride<>(static_cast<Eigen::Index>((*Xw)->d)));
+    const Impl::SolveSet set = m.solve_set(nc);
+    cholmod_dense b = m.permuted_rhs(B, set);
+    cholmod_solve2(CHOLMOD_L, m.L, &b, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
+    HYPLAN_DEMAND(*set.X != nullptr);
+    const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>((*set.X)->x), n, nc,
+                                                            Eigen::OuterStride<>(static_cast<Eigen::Index>((*set.X)->d)));
     gram(Y, G);
     return;
   }
@@ -458,7 +460,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
     }
   }
   const int nr = static_cast<int>(m.reached.size());
-  if (m.C.rows() != n || m.C.cols() != nc) m.C.resize(n, nc);  // same size every frame: no allocation
+  m.C.resize(n, nc);  // same size every frame: no allocation
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
   gram(m.C.topRows(nr), G);
 }

@@ -350,8 +350,8 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
         break;
       }
       if (t.alignment.status == "failed") {
-      t.status = "failed";
-      t.cause = t.alignment.cause;
+        t.status = "failed";
+        t.cause = t.alignment.cause;
       } else {
         t.needle = shoot_needle(*m, static_cast<int>(ti), st);
         t.joint_angles = st.arm.q_r;

@@ -420,7 +420,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
       guess = gs.lambda;
     }
     qp::QpccResult& r = ws.qpcc_result;
-    ws.qpcc_ws.carry_working_set = false;
+    ws.qpcc_ws.carry_working_set = false;  // here, not at construction: any FrameWorkspace starts cold
     ws.qpcc_ws.solver.set_settings(set.qpcc.qp);
     qp::solve_qpcc(pb, guess, set.qpcc, ws.qpcc_ws, r);
     // Penetration already present at the start of the frame (linearization error of the last

@@ -325,14 +325,8 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     w.visited.insert(active);
     ++out.branches_solved;
     if (first) {
-      if (workspace.working_set) {
-        w.warm.working_set = workspace.working_set;
-        solver.solve(st.qp, w.warm, r);
-      } else {
-        w.warm.working_set.reset();
-        w.warm.x.reset();
-        solver.solve(st.qp, w.warm, r);
-      }
+      w.warm.working_set = workspace.working_set;  // the last frame's branch, or none
+      solver.solve(st.qp, w.warm, r);
     } else {
       solver.hot_start(st.qp.g, st.qp.lbA, st.qp.ubA, st.qp.lb, st.qp.ub, r);
     }
@@ -340,8 +334,7 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
     out.qp_iterations += r.iterations;
     out.qp_outer_iterations += r.outer_iterations;
     if (r.status == QpStatus::optimal && feasible_point(problem, r.x, w.dc, w.da)) {
-      w.Hx.noalias() = st.qp.H * r.x;
-      const double obj = 0.5 * r.x.dot(w.Hx) + st.qp.g.dot(r.x) + st.constant;
+      const double obj = r.objective + st.constant;  // the branch QP's ½xᵀHx + gᵀx
       if (obj < best_obj) {
         best_obj = obj;
         w.best = r.x;

@@ -40,6 +40,22 @@ Mat3 gram_schmidt_frame(const Mat3& E) {
   return R;
 }
 
+Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& m) {
+  const double E = m.young_modulus, nu = m.poisson_ratio;
+  const double lambda = E * nu / ((1 + nu) * (1 - 2 * nu));
+  const double mu = E / (2 * (1 + nu));
+  Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) D(i, j) = lambda;
+    D(i, i) = lambda + 2 * mu;
+    D(3 + i, 3 + i) = mu;
+  }
+  return D;
+}
+}  // namespace
+
+const char* to_string(RotationMethod m) { return m == RotationMethod::polar ? "polar" : "large"; }
+
 // The rotation of the polar decomposition F = R S. For det F > 0 (every element that is not
 // inverted) by Higham's scaled Newton iteration R ← ½(ζR + ζ⁻¹R⁻ᵀ), which converges quadratically
 // to the polar factor and is backward stable (N. J. Higham, "Computing the polar decomposition with
@@ -66,21 +82,11 @@ Mat3 polar_rotation(const Mat3& F) {
   return U * V.transpose();
 }
 
-Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& m) {
-  const double E = m.young_modulus, nu = m.poisson_ratio;
-  const double lambda = E * nu / ((1 + nu) * (1 - 2 * nu));
-  const double mu = E / (2 * (1 + nu));
-  Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) D(i, j) = lambda;
-    D(i, i) = lambda + 2 * mu;
-    D(3 + i, 3 + i) = mu;
-  }
-  return D;
+Mat3 rotation_from_gradient(const Mat3& F, const Mat3& E0, const Mat3& R0_large, RotationMethod method) {
+  if (method == RotationMethod::large) return gram_schmidt_frame(F * E0) * R0_large.transpose();
+  return polar_rotation(F);
 }
-}  // namespace
 
-const char* to_string(RotationMethod m) { return m == RotationMethod::polar ? "polar" : "large"; }
 
 Matrix83d hex_shape_gradients(double xi, double eta, double zeta) {
   Matrix83d G;
@@ -142,6 +148,7 @@ HexRestData hex_rest_data(const Matrix83d& X, const Material& material) {
       }
   r.K = 0.5 * (r.K + r.K.transpose()).eval();  // exact symmetry
   const Mat3 E0 = hex_mean_edges(X);
+  r.E0 = E0;
   r.E0_inv = E0.inverse();
   r.R0_large = gram_schmidt_frame(E0);
   return r;

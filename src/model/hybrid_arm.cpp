@@ -114,8 +114,9 @@ HybridArm::HybridArm(HybridArmParams params)
   last_map_ = mapping::RigidMapping(r_last);
   assembler_ = HexAssembler(mesh.hexes, all_dofs(N), 3 * N);
   M_x_ = mass_matrix(fem_, assembler_);
-  blocks_ = RotatedBlockAssembler(assembler_.pattern());
-  blocks_.add_hexes(fem_);
+  elements_ = CorotationalElements(assembler_.pattern());
+  elements_.add_hexes(fem_);
+  x_rest_ = flatten_rows3(mesh.nodes);
   f_gravity_x_ = gravity_forces(fem_, params_.gravity);
   // probe: solid cylinder along P's z from 0 to length
   const ProbeParams& pr = params_.probe;
@@ -272,7 +273,7 @@ ArmWorkspace HybridArm::make_workspace() const {
   ws.chain = chain_map_.make_data();
   ws.x.resize(fem_.num_nodes(), 3);
   ws.K_x = assembler_.pattern();
-  blocks_.clear(ws.blocks);
+  elements_.clear(ws.blocks);
   ws.M_x = M_x_;
   ws.J = j_pattern_;
   const int nb = 3 * static_cast<int>(first_.size() + last_.size()), r = k_ + 6;
@@ -333,10 +334,15 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
   // node space: co-rotational forces and tangent
-  compute_elastic_forces(fem_, ws.x, ws.forces);
-  blocks_.clear(ws.blocks);
-  for (int e = 0; e < blocks_.elements(); ++e) blocks_.add(e, ws.forces.R[static_cast<size_t>(e)], ws.blocks.data());
-  blocks_.write(ws.blocks.data(), ws.K_x.valuePtr());
+  // (CorotationalElements: f = Σ R M̃ sym(I − R) − K⁺ (x − X), the same forces as
+  // compute_elastic_forces to rounding)
+  ws.d = Eigen::Map<const VecX>(ws.x.data(), ws.x.size()) - x_rest_;
+  ws.forces.f.setZero(fem_.num_dofs());
+  ws.forces.R.resize(static_cast<size_t>(elements_.elements()));
+  elements_.clear(ws.blocks);
+  elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.forces.f.data(), ws.forces.R.data());
+  elements_.write(ws.blocks.data(), ws.K_x.valuePtr());
+  ws.forces.f.noalias() -= ws.K_x * ws.d;
   // projection (eq. 6) into the fixed pattern of A_q
   project(ws.K_x, ws, ws.K_q);
   project(ws.M_x, ws, ws.M_q);

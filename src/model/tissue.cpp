@@ -55,10 +55,16 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
     const SpMat Mv = mass_matrix(vol_fem_.back(), vol_assembler_.back());
     M_p_ = M_p_ + SpMat(B.transpose() * Mv * B);
   }
-  // embedded elements, projected once
+  // embedded elements: the grid nodes each touches and its 8 × g trilinear weights
   std::vector<Triplet> pt;
   for (int k = 0; k < grid_assembler_.pattern().outerSize(); ++k)
     for (SpMat::InnerIterator it(grid_assembler_.pattern(), k); it; ++it) pt.emplace_back(it.row(), it.col(), 0.0);
+  struct Embedded {
+    int volume, element;
+    std::vector<int> grid;  // touched grid nodes
+    MatX W;                 // 8 × g trilinear weights
+  };
+  std::vector<Embedded> embedded;
   for (size_t v = 0; v < vol_fem_.size(); ++v) {
     const FemModel& fm = vol_fem_[v];
     const Eigen::SparseMatrix<double, Eigen::RowMajor, int> Wrow = vol_map_[v].weights();
@@ -76,17 +82,11 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
       for (int a = 0; a < 8; ++a)
         for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(Wrow, fm.mesh.hexes(e, a)); it; ++it)
           em.W(a, std::lower_bound(em.grid.begin(), em.grid.end(), static_cast<int>(it.col())) - em.grid.begin()) += it.value();
-      MatX Bm = MatX::Zero(24, 3 * g);
-      for (int a = 0; a < 8; ++a)
-        for (int i = 0; i < g; ++i)
-          for (int c = 0; c < 3; ++c) Bm(3 * a + c, 3 * i + c) = em.W(a, i);
-      em.K = Bm.transpose() * fm.element_rest(e).K * Bm;
-      em.K = (0.5 * (em.K + em.K.transpose())).eval();  // symmetric to rounding, then exactly
       for (int i = 0; i < g; ++i)
         for (int j = 0; j < g; ++j)
           for (int c = 0; c < 3; ++c)
             for (int d = 0; d < 3; ++d) pt.emplace_back(3 * em.grid[i] + c, 3 * em.grid[j] + d, 0.0);
-      embedded_.push_back(std::move(em));
+      embedded.push_back(std::move(em));
     }
   }
   pattern_.resize(num_dofs(), num_dofs());
@@ -98,12 +98,9 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
     HYPLAN_DEMAND(*p == r);
     return static_cast<int>(p - inner);
   };
-  blocks_ = RotatedBlockAssembler(pattern_);
-  blocks_.add_hexes(grid_fem_);  // elements 0 … #hexes − 1, then the embedded ones
-  for (Embedded& em : embedded_) {
-    blocks_.add_element(em.K, em.grid);
-    em.K.resize(0, 0);  // kept by blocks_
-  }
+  elements_ = CorotationalElements(pattern_);
+  elements_.add_hexes(grid_fem_);  // elements 0 … #hexes − 1, then the embedded ones
+  for (const Embedded& em : embedded) elements_.add_embedded(vol_fem_[em.volume], em.element, em.W, em.grid);
   for (int n : held_)
     for (int c = 0; c < 3; ++c) spring_slots_.push_back(slot(3 * n + c, 3 * n + c));
   // the mass on the same pattern (A_p = c₁ M_p + c₂ K_p entry by entry)
@@ -134,46 +131,24 @@ TissueWorkspace Tissue::make_workspace() const {
   TissueWorkspace ws;
   ws.K_p = pattern_;
   ws.A = pattern_;
-  blocks_.clear(ws.blocks);
+  elements_.clear(ws.blocks);
   return ws;
 }
 
 void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
-  ws.P = Eigen::Map<const MatX3>(s.p.data(), num_nodes(), 3);  // same layout; ws.P keeps its storage
-  const MatX3& P = ws.P;
-  // the grid: co-rotational forces and R K Rᵀ, summed node block by node block
-  compute_elastic_forces(grid_fem_, P, ws.grid_forces);
-  blocks_.clear(ws.blocks);
-  double* acc = ws.blocks.data();
-  const int num_grid = grid_fem_.mesh.num_hexes();
-  for (int e = 0; e < num_grid; ++e) blocks_.add(e, ws.grid_forces.R[e], acc);
-  ws.f = ws.grid_forces.f;
-  // embedded organ elements (eq. 10: Bᵀ f and Bᵀ K B, through the precomputed projections)
-  for (size_t k = 0; k < embedded_.size(); ++k) {
-    const Embedded& em = embedded_[k];
-    const FemModel& fm = vol_fem_[em.volume];
-    const int g = static_cast<int>(em.grid.size());
-    Matrix83d x = Matrix83d::Zero();
-    for (int a = 0; a < 8; ++a)
-      for (int i = 0; i < g; ++i) x.row(a) += em.W(a, i) * P.row(em.grid[i]);
-    const HexRestData& rest = fm.element_rest(em.element);
-    const Mat3 R = hex_rotation(rest, x, fm.options.rotation);
-    const Vector24d fe = corotational_force(rest, fm.X[em.element], x, R);
-    for (int a = 0; a < 8; ++a)
-      for (int i = 0; i < g; ++i) ws.f.segment<3>(3 * em.grid[i]) += em.W(a, i) * fe.segment<3>(3 * a);
-    // R (B_eᵀ K_e B_e) Rᵀ, node block by node block
-    blocks_.add(num_grid + static_cast<int>(k), R, acc);
-  }
-  // the pattern's values (the upper triangle mirrors the lower one), then the springs
+  // rotations, Σ R K Rᵀ node block by node block and the rotation part of the forces of the grid
+  // and the embedded organ elements (eq. 10), then f = that − K_p (p − p_rest): the elastic forces
+  // and the springs' in one product with the tangent (CorotationalElements)
+  ws.d = s.p - p_rest_;
+  ws.f.setZero(num_dofs());
+  elements_.clear(ws.blocks);
+  elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.f.data());
   double* val = ws.K_p.valuePtr();
-  blocks_.write(acc, val);
+  elements_.write(ws.blocks.data(), val);
   for (size_t k = 0; k < held_.size(); ++k)
-    for (int c = 0; c < 3; ++c) {
-      const int d = 3 * held_[k] + c;
-      ws.f(d) -= params_.spring_stiffness * (s.p(d) - p_rest_(d));
-      val[spring_slots_[3 * k + c]] += params_.spring_stiffness;
-    }
+    for (int c = 0; c < 3; ++c) val[spring_slots_[3 * k + c]] += params_.spring_stiffness;
+  ws.f.noalias() -= ws.K_p * ws.d;
 }
 
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {

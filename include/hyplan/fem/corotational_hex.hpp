@@ -33,7 +33,8 @@ const char* to_string(RotationMethod m);
 struct HexRestData {
   Matrix24d K;     ///< rest stiffness K_e [N/m] (2×2×2 Gauss)
   Matrix8d M;      ///< consistent scalar mass ρ∫N_a N_b [kg] (×I₃ per node pair)
-  Mat3 E0_inv;     ///< inverse rest mean-edge matrix
+  Mat3 E0;         ///< rest mean-edge matrix
+  Mat3 E0_inv;     ///< its inverse
   Mat3 R0_large;   ///< Gram-Schmidt frame of the rest shape (for RotationMethod::large)
   double volume;   ///< [m³]
 };
@@ -51,6 +52,13 @@ HexRestData hex_rest_data(const Matrix83d& X, const Material& material);
 Mat3 hex_mean_edges(const Matrix83d& x);
 /// Element rotation of the current positions x.
 Mat3 hex_rotation(const HexRestData& rest, const Matrix83d& x, RotationMethod method);
+/// The rotation R of the polar decomposition F = R S (det F > 0: Higham's scaled Newton iteration;
+/// otherwise, or if it stalls, from the SVD, always a proper rotation).
+Mat3 polar_rotation(const Mat3& F);
+/// Element rotation from the centre deformation gradient F = E·E₀⁻¹ (polar: polar factor of F;
+/// large: Gram-Schmidt frame of E = F·E₀ against the rest frame R₀ = HexRestData::R0_large).
+/// hex_rotation() is this with F taken from node positions.
+Mat3 rotation_from_gradient(const Mat3& F, const Mat3& E0, const Mat3& R0_large, RotationMethod method);
 /// Internal force f_e = −R K_e (Rᵀ x − X) [N]; X the rest positions.
 Vector24d corotational_force(const HexRestData& rest, const Matrix83d& X, const Matrix83d& x,
                              const Mat3& R);

@@ -34,7 +34,7 @@
 #include "hyplan/fem/assembler.hpp"
 #include "hyplan/fem/fem_model.hpp"
 #include "hyplan/fem/hex_mesh.hpp"
-#include "hyplan/fem/rotated_blocks.hpp"
+#include "hyplan/fem/corotational_elements.hpp"
 #include "hyplan/kinematics/serial_chain.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
 #include "hyplan/mapping/chain_mapping.hpp"
@@ -94,6 +94,7 @@ struct ArmWorkspace {
   SpMat J;           ///< 3N × ndof mapping Jacobian (fixed pattern, values refilled)
   MatX J_B;          ///< 3(|F|+|L|) × (k+6) dense rows of J for the first and last layers
   FemForces forces;  ///< cylinder elastic forces, element rotations
+  VecX d;            ///< node displacements x − X (scratch)
   SpMat K_x, M_x;    ///< node-space K⁺ and M (fixed pattern)
   std::vector<double> blocks;  ///< node-block accumulator of the rotated stiffness (scratch)
   SpMat A;           ///< A_q (ndof × ndof)
@@ -169,7 +170,8 @@ class HybridArm {
   std::vector<int> node_kind_;   // per node: 0 first, 1 last, 2 free
   std::vector<int> node_slot_;   // per node: index within its group
   HexAssembler assembler_;       // node-space assembler (all dofs)
-  RotatedBlockAssembler blocks_;  // the cylinder's rotated stiffness on assembler_'s pattern
+  CorotationalElements elements_;  // the cylinder's rotations, forces and rotated stiffness on assembler_'s pattern
+  VecX x_rest_;                   // rest node positions (node-major)
   SpMat M_x_;                    // constant node-space mass
   VecX f_gravity_x_;             // node-space gravity forces on the cylinder
   Mat6 probe_inertia_P_;

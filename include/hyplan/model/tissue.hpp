@@ -20,7 +20,7 @@
 #include "hyplan/core/types.hpp"
 #include "hyplan/fem/assembler.hpp"
 #include "hyplan/fem/fem_model.hpp"
-#include "hyplan/fem/rotated_blocks.hpp"
+#include "hyplan/fem/corotational_elements.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
 #include "hyplan/mapping/barycentric_mapping.hpp"
 
@@ -49,12 +49,11 @@ struct TissueState {
 };
 
 struct TissueWorkspace {
-  FemForces grid_forces;
   SpMat K_p;                    ///< total projected stiffness incl. springs (fixed pattern)
   SpMat A;
   VecX f;                       ///< total internal force (3G)
   VecX b;
-  MatX3 P;                      ///< grid node positions as rows (scratch)
+  VecX d;                       ///< p − p_rest (scratch)
   VecX Mv, Kv;                  ///< M_p v, K_p v (scratch)
   std::vector<double> blocks;   ///< node-block accumulator of the rotated stiffness (scratch)
   CholmodSolver chol;
@@ -109,20 +108,13 @@ class Tissue {
   SpMat K_springs_;    ///< diagonal spring stiffness (constant)
   SpMat pattern_;      ///< pattern of K_p and A_p: grid elements ∪ embedded elements ∪ springs
   std::vector<int> spring_slots_;  // per held dof
-  /// The rotated stiffness of the grid elements (first, in grid order) and of the embedded
-  /// elements (then, in embedded_ order) into the lower triangle of pattern_
-  RotatedBlockAssembler blocks_;
-  /// An embedded (organ) element projected once on the grid nodes it touches: with B_e = W_e ⊗ I₃
-  /// (8 element nodes × g grid nodes), B_eᵀ R K_e Rᵀ B_e = R_g (B_eᵀ K_e B_e) R_gᵀ for the
-  /// block-diagonal rotation, so the projected rest stiffness is precomputed and only rotated
-  /// per frame (no sparse product in the frame loop).
-  struct Embedded {
-    int volume, element;
-    std::vector<int> grid;  // touched grid nodes
-    MatX W;                 // 8 × g trilinear weights
-    MatX K;                 // 3g × 3g projected rest stiffness (handed to blocks_)
-  };
-  std::vector<Embedded> embedded_;
+  /// The grid elements (first, in grid order) and the embedded organ elements (then, volume by
+  /// volume): rotations, R K Rᵀ into the lower triangle of pattern_ and the rotation part of the
+  /// forces. An embedded element is projected once on the grid nodes it touches: with
+  /// B_e = W_e ⊗ I₃ (8 element nodes × g grid nodes), B_eᵀ R K_e Rᵀ B_e = R_g (B_eᵀ K_e B_e) R_gᵀ
+  /// for the block-diagonal rotation, so the projected rest stiffness is precomputed and only
+  /// rotated per frame (no sparse product in the frame loop).
+  CorotationalElements elements_;
 };
 
 }  // namespace hyplan

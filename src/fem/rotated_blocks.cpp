@@ -2,6 +2,10 @@
 
 #include <algorithm>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "hyplan/core/check.hpp"
 #include "hyplan/core/cpu.hpp"
 #include "hyplan/fem/fem_model.hpp"
@@ -47,9 +51,55 @@ constexpr int kChunk = 40;  // blocks rotated together (an 8-node element's 36 i
 }
 
 #if defined(__x86_64__)
+// Four blocks per step, all in registers: the nine entries of four blocks are one vector each
+// (the SoA layout), R K Rᵀ is 54 fused multiply-adds on them, and two 4×4 transposes turn the
+// result back into each block's nine contiguous accumulator values (two vector adds and one scalar
+// per block instead of nine scalar ones). The last nb mod 4 blocks take the scalar formula.
 __attribute__((target("avx2,fma"))) void rotate_add_avx2(const double* R, long nb, const double* K,
                                                           const int* pair, double* acc) {
-  rotate_add(R, nb, K, pair, acc);
+  __m256d r[9];
+  for (int i = 0; i < 9; ++i) r[i] = _mm256_set1_pd(R[i]);  // R(i, j) = R[i + 3j]
+  long b = 0;
+  for (; b + 4 <= nb; b += 4) {
+    __m256d k[9], o[9];
+    for (int j = 0; j < 9; ++j) k[j] = _mm256_loadu_pd(K + j * nb + b);  // K(c, e) = k[c + 3e]
+    for (int d = 0; d < 3; ++d) {
+      // T(c, d) = Σ_e K(c, e) R(d, e), then O(a, d) = Σ_c R(a, c) T(c, d)
+      __m256d t[3];
+      for (int c = 0; c < 3; ++c)
+        t[c] = _mm256_fmadd_pd(k[c + 6], r[d + 6], _mm256_fmadd_pd(k[c + 3], r[d + 3], _mm256_mul_pd(k[c], r[d])));
+      for (int a = 0; a < 3; ++a)
+        o[a + 3 * d] = _mm256_fmadd_pd(r[a + 6], t[2], _mm256_fmadd_pd(r[a + 3], t[1], _mm256_mul_pd(r[a], t[0])));
+    }
+    __m256d v[4], u[4];
+    for (int q = 0; q < 2; ++q) {
+      const __m256d* x = o + 4 * q;
+      __m256d* y = q == 0 ? v : u;
+      const __m256d t0 = _mm256_unpacklo_pd(x[0], x[1]), t1 = _mm256_unpackhi_pd(x[0], x[1]);
+      const __m256d t2 = _mm256_unpacklo_pd(x[2], x[3]), t3 = _mm256_unpackhi_pd(x[2], x[3]);
+      y[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+      y[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+      y[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+      y[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+    }
+    alignas(32) double last[4];
+    _mm256_store_pd(last, o[8]);
+    for (int l = 0; l < 4; ++l) {
+      double* a = acc + pair[b + l];
+      _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a), v[l]));
+      _mm256_storeu_pd(a + 4, _mm256_add_pd(_mm256_loadu_pd(a + 4), u[l]));
+      a[8] += last[l];
+    }
+  }
+  for (; b < nb; ++b) {
+    double Kb[9], T[9];
+    for (int j = 0; j < 9; ++j) Kb[j] = K[j * nb + b];
+    for (int c = 0; c < 3; ++c)
+      for (int d = 0; d < 3; ++d) T[c + 3 * d] = Kb[c] * R[d] + Kb[c + 3] * R[d + 3] + Kb[c + 6] * R[d + 6];
+    double* a = acc + pair[b];
+    for (int i = 0; i < 3; ++i)
+      for (int d = 0; d < 3; ++d) a[i + 3 * d] += R[i] * T[3 * d] + R[i + 3] * T[1 + 3 * d] + R[i + 6] * T[2 + 3 * d];
+  }
 }
 #endif
 

@@ -86,6 +86,7 @@ struct CholmodSolver::Impl {
   // supernodal: the lower one) instead of building a permuted transpose of A per call, which
   // was the factorization's only heap allocation. perm[k] = row of A that is row k of S.
   std::vector<int> perm;
+  std::vector<int> pinv;  // pinv[perm[k]] = k
   std::vector<int> s_outer, s_inner, slot;  // slot[k]: index in S of A's k-th entry, −1: unused
   std::vector<double> s_values;
   int s_stype = 0;
@@ -137,6 +138,7 @@ struct CholmodSolver::Impl {
     pattern_outer.clear();
     pattern_inner.clear();
     perm.clear();
+    pinv.clear();
     last_applied = false;
   }
   void free_workspaces() {
@@ -280,6 +282,7 @@ struct CholmodSolver::Impl {
   std::vector<char> active;
   std::vector<int> reached;
   MatX C;
+  MatX B_full;  // inverse_gram_rows with CHOLMOD's kernel
 };
 
 CholmodSolver::CholmodSolver() : impl_(std::make_unique<Impl>()) {}
@@ -341,6 +344,8 @@ void CholmodSolver::analyze(const SpMat& A) {
   HYPLAN_DEMAND(L0 != nullptr);
   const bool super = m.own() || L0->is_super;
   m.perm.assign(static_cast<const int*>(L0->Perm), static_cast<const int*>(L0->Perm) + m.n);
+  m.pinv.assign(m.n, 0);
+  for (int k = 0; k < m.n; ++k) m.pinv[m.perm[k]] = k;
   cholmod_free_factor(&L0, &m.common);
   // 2. S = P A Pᵀ, analyzed once more with the natural ordering (P is already a postordered
   //    fill-reducing ordering, so the symbolic factor is the same as the first one's)
@@ -574,6 +579,32 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   }
   const int nr = static_cast<int>(m.reached.size());
   m.C.resize(n, nc);  // same size every frame: no allocation
+  for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
+  gram(m.C.topRows(nr), G);
+}
+
+void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<MatX> Bs, Ref<MatX> G) {
+  Impl& m = *impl_;
+  HYPLAN_DEMAND(m.factorized);
+  HYPLAN_DEMAND(Bs.rows() == static_cast<Eigen::Index>(rows.size()) && G.rows() == Bs.cols() &&
+                G.cols() == Bs.cols());
+  const int n = m.n, nc = static_cast<int>(Bs.cols());
+  for (int r : rows) HYPLAN_DEMAND(r >= 0 && r < n);
+  if (nc == 0) return;
+  if (!m.own()) {  // CHOLMOD's kernel: through the dense path
+    m.B_full.setZero(n, nc);
+    for (size_t i = 0; i < rows.size(); ++i) m.B_full.row(rows[i]) += Bs.row(static_cast<Eigen::Index>(i));
+    inverse_gram(m.B_full, G);
+    return;
+  }
+  // P B straight from the non-zero rows, then as inverse_gram
+  const Impl::SolveSet set = m.solve_set(nc);
+  MatX& Y = *set.Bp;
+  Y.setZero(n, nc);
+  for (size_t i = 0; i < rows.size(); ++i) Y.row(m.pinv[rows[i]]) += Bs.row(static_cast<Eigen::Index>(i));
+  m.sn.forward_in_place(Y, m.reached);
+  const int nr = static_cast<int>(m.reached.size());
+  m.C.resize(n, nc);
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
   gram(m.C.topRows(nr), G);
 }

@@ -1,6 +1,7 @@
 #include "hyplan/planning/frame.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -108,39 +109,92 @@ McpSolution solve_direct_mcp(const MatX& W, const VecX& d0, int k, const constra
   out.ok = true;
   return out;
 }
-// W_side = H A⁻¹ Hᵀ for one side's rows H (m×n). Only the columns S that H touches and its
-// non-zero rows matter: with |S| ≤ rows (the arm side: actuator and probe-twist columns only)
-// W = H_S (A⁻¹)_SS H_Sᵀ from |S| unit right-hand sides; otherwise W = YᵀY, Y = L⁻¹ P Hᵀ over the
-// non-zero rows. Both use one triangular solve (CholmodSolver::inverse_gram).
-void side_compliance(CholmodSolver& chol, const MatX& H, FrameWorkspace::Compliance& cw) {
-  const int m = static_cast<int>(H.rows()), n = static_cast<int>(H.cols());
-  cw.cols.clear();
+// One side's constraint rows keep only the columns they touch (FrameWorkspace::SideRows).
+void begin_rows(FrameWorkspace::SideRows& r, int n) {
+  if (static_cast<int>(r.pos.size()) != n) {
+    r.pos.assign(static_cast<size_t>(n), -1);
+    r.cols.reserve(static_cast<size_t>(n));
+  } else {
+    for (int j : r.cols) r.pos[static_cast<size_t>(j)] = -1;
+  }
+  r.cols.clear();
+}
+inline void touch(FrameWorkspace::SideRows& r, int j) {
+  if (r.pos[static_cast<size_t>(j)] < 0) {
+    r.pos[static_cast<size_t>(j)] = 0;
+    r.cols.push_back(j);
+  }
+}
+// columns in increasing order (the products below then sum in the order a dense H would)
+void end_columns(FrameWorkspace::SideRows& r, int m) {
+  std::sort(r.cols.begin(), r.cols.end());
+  for (size_t a = 0; a < r.cols.size(); ++a) r.pos[static_cast<size_t>(r.cols[a])] = static_cast<int>(a);
+  r.rows = m;
+  const size_t room = static_cast<size_t>(m) * r.pos.size();
+  if (r.values.size() < room) r.values.resize(room);
+  r.H().setZero();
+}
+inline double& at(FrameWorkspace::SideRows& r, int i, int j) {
+  return r.values[static_cast<size_t>(i) + static_cast<size_t>(r.rows) * static_cast<size_t>(r.pos[static_cast<size_t>(j)])];
+}
+// the dense e × n effector Jacobian's non-zero columns
+void touch_nonzero_columns(FrameWorkspace::SideRows& r, const MatX& He) {
+  for (Eigen::Index j = 0; j < He.cols(); ++j)
+    if (He.rows() > 0 && He.col(j).cwiseAbs().maxCoeff() > 0) touch(r, static_cast<int>(j));
+}
+// the first len values of the scratch vector (sized once for the larger side)
+Eigen::VectorBlock<VecX> scratch(VecX& v, size_t len, size_t room) {
+  if (static_cast<size_t>(v.size()) < room) v.resize(static_cast<Eigen::Index>(room));
+  return v.head(static_cast<Eigen::Index>(len));
+}
+
+// W_side = H A⁻¹ Hᵀ for one side's rows H (m × the columns S they touch). With |S| ≤ rows (the arm
+// side: actuator and probe-twist columns only) W = H_S (A⁻¹)_SS H_Sᵀ from |S| unit right-hand
+// sides; otherwise W = YᵀY, Y = L⁻¹ P Hᵀ over the non-zero rows. Both use one triangular solve
+// (CholmodSolver::inverse_gram_rows) whose right-hand sides live on S.
+void side_compliance(CholmodSolver& chol, const FrameWorkspace::SideRows& r, FrameWorkspace::Compliance& cw) {
+  const Eigen::Map<const MatX> H = r.H();
+  const int m = static_cast<int>(H.rows()), ns = static_cast<int>(r.cols.size());
+  cw.rows.reserve(static_cast<size_t>(m));
   cw.rows.clear();
-  for (int j = 0; j < n; ++j)
-    if (H.col(j).cwiseAbs().maxCoeff() > 0) cw.cols.push_back(j);
   for (int i = 0; i < m; ++i)
-    if (H.row(i).cwiseAbs().maxCoeff() > 0) cw.rows.push_back(i);
-  const int ns = static_cast<int>(cw.cols.size()), nr = static_cast<int>(cw.rows.size());
+    if (ns > 0 && H.row(i).cwiseAbs().maxCoeff() > 0) cw.rows.push_back(i);
+  const int nr = static_cast<int>(cw.rows.size());
   cw.Wside.setZero(m, m);
   if (ns == 0 || nr == 0) return;
   if (ns <= nr) {
-    cw.E.setZero(n, ns);
-    for (int a = 0; a < ns; ++a) cw.E(cw.cols[a], a) = 1.0;
+    cw.E.setIdentity(ns, ns);
     cw.Z.resize(ns, ns);
-    chol.inverse_gram(cw.E, cw.Z);
-    cw.HS.resize(m, ns);
-    for (int a = 0; a < ns; ++a) cw.HS.col(a) = H.col(cw.cols[a]);
+    chol.inverse_gram_rows(r.cols, cw.E, cw.Z);
     cw.ZH.resize(ns, m);  // Z H_Sᵀ
-    cw.ZH.noalias() = cw.Z * cw.HS.transpose();
-    cw.Wside.noalias() = cw.HS * cw.ZH;
+    cw.ZH.noalias() = cw.Z * H.transpose();
+    cw.Wside.noalias() = H * cw.ZH;
   } else {
-    cw.Ht.resize(n, nr);
-    for (int a = 0; a < nr; ++a) cw.Ht.col(a) = H.row(cw.rows[a]).transpose();
+    const size_t room = r.pos.size() * static_cast<size_t>(m);
+    if (cw.ht.size() < room) cw.ht.resize(room);
+    Eigen::Map<MatX> Ht(cw.ht.data(), ns, nr);  // H_Sᵀ over the non-zero rows
+    for (int a = 0; a < nr; ++a) Ht.col(a) = H.row(cw.rows[a]).transpose();
     cw.G.resize(nr, nr);
-    chol.inverse_gram(cw.Ht, cw.G);
+    chol.inverse_gram_rows(r.cols, Ht, cw.G);
     for (int b = 0; b < nr; ++b)
       for (int a = 0; a < nr; ++a) cw.Wside(cw.rows[a], cw.rows[b]) = cw.G(a, b);
   }
+}
+// y = H_Sᵀ λ over the side's n coordinates (zero off S); first `rows` rows of H
+void rows_transpose_times(const FrameWorkspace::SideRows& r, int rows, const VecX& lambda, VecX& scratch_v,
+                          VecX& y) {
+  const size_t ns = r.cols.size(), n = r.pos.size();
+  auto yS = scratch(scratch_v, ns, n);
+  yS.noalias() = r.H().topRows(rows).transpose() * lambda;
+  y.setZero(static_cast<Eigen::Index>(n));
+  for (size_t a = 0; a < ns; ++a) y(r.cols[a]) = yS(static_cast<Eigen::Index>(a));
+}
+// δ += H_S x_S
+void add_rows_times(const FrameWorkspace::SideRows& r, const VecX& x, VecX& scratch_v, VecX& delta) {
+  const size_t ns = r.cols.size();
+  auto xS = scratch(scratch_v, ns, r.pos.size());
+  for (size_t a = 0; a < ns; ++a) xS(static_cast<Eigen::Index>(a)) = x(r.cols[a]);
+  delta.noalias() += r.H() * xS;
 }
 }  // namespace
 
@@ -301,11 +355,29 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   const int eerr = std::min<int>(effector_error_rows(task), static_cast<int>(de.size()));
   rep.effector_error = de.head(eerr).norm();
   const int m = k + c + e;
-  ws.Hq.setZero(m, nq);
-  ws.Hp.setZero(m, np);
+  // the columns the rows touch: actuated joints, the probe twist for contacts, the grid nodes of
+  // the contact triangles' wall vertices, and the effector Jacobians' non-zero columns
+  FrameWorkspace::SideRows& rq = ws.rows_q;
+  FrameWorkspace::SideRows& rp = ws.rows_p;
+  begin_rows(rq, nq);
+  begin_rows(rp, np);
+  const int k0 = arm.probe_offset();
+  for (int i = 0; i < k; ++i) touch(rq, i);
+  if (c > 0)
+    for (int i = 0; i < 6; ++i) touch(rq, k0 + i);
+  for (int j = 0; j < c; ++j)
+    for (int a = 0; a < 3; ++a)
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(
+               sys.wall->weights_by_vertex, sys.wall->faces(ws.contacts[j].triangle, a));
+           it; ++it)
+        for (int d = 0; d < 3; ++d) touch(rp, 3 * static_cast<int>(it.col()) + d);
+  touch_nonzero_columns(rq, Heq);
+  touch_nonzero_columns(rp, Hep);
+  end_columns(rq, m);
+  end_columns(rp, m);
   ws.delta_begin.resize(m);
   for (int i = 0; i < k; ++i) {
-    ws.Hq(i, i) = 1.0;
+    at(rq, i, i) = 1.0;
     ws.delta_begin(i) = set.inverse ? s.arm.q_r(i) : s.arm.q_r(i) - set.q_target(i);
   }
   rep.min_gap = c ? 1e300 : 0.0;
@@ -315,26 +387,31 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     const Vec3 x = s.arm.X_WP() * Vec3(sys.probe_samples_P.row(ct.sample).transpose());
     const Vec3& n = ct.normal;
     // probe side: H_c(q) = nᵀ J_probe(x) (DESIGN.md §2b)
-    ws.Hq.block<1, 3>(row, arm.probe_offset()) = n.transpose();
-    ws.Hq.block<1, 3>(row, arm.probe_offset() + 3) = (x - s.arm.p_WP).cross(n).transpose();
+    const Vec3 mom = (x - s.arm.p_WP).cross(n);
+    for (int d = 0; d < 3; ++d) {
+      at(rq, row, k0 + d) = n(d);
+      at(rq, row, k0 + 3 + d) = mom(d);
+    }
     // tissue side: H_c(p) = −nᵀ ∂x_wall/∂p, x_wall = Σ_a bary_a x_{v_a}, x_v = Σ_g w_vg p_g
     for (int a = 0; a < 3; ++a) {
       const int vtx = sys.wall->faces(ct.triangle, a);
       for (Eigen::SparseMatrix<double, Eigen::RowMajor, int>::InnerIterator it(
                sys.wall->weights_by_vertex, vtx);
            it; ++it)
-        ws.Hp.block<1, 3>(row, 3 * it.col()) -= ct.bary(a) * it.value() * n.transpose();
+        for (int d = 0; d < 3; ++d) at(rp, row, 3 * static_cast<int>(it.col()) + d) -= ct.bary(a) * it.value() * n(d);
     }
     ws.delta_begin(row) = ct.gap;
     rep.min_gap = std::min(rep.min_gap, ct.gap);
   }
-  ws.Hq.bottomRows(e) = Heq;
-  ws.Hp.bottomRows(e) = Hep;
+  for (int i = 0; i < e; ++i) {
+    for (int j : rq.cols) at(rq, k + c + i, j) = Heq(i, j);
+    for (int j : rp.cols) at(rp, k + c + i, j) = Hep(i, j);
+  }
   ws.delta_begin.tail(e) = de;
 
   // 5. compliance and free-motion violations (DESIGN.md §2b)
-  side_compliance(ws.arm.chol, ws.Hq, ws.cq);
-  side_compliance(ws.tissue.chol, ws.Hp, ws.cp);
+  side_compliance(ws.arm.chol, rq, ws.cq);
+  side_compliance(ws.tissue.chol, rp, ws.cp);
   ws.W = ws.cq.Wside;
   ws.W += ws.cp.Wside;
   ws.W *= h * h;
@@ -345,9 +422,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   s.arm.velocity(u);
   ws.tmp_q = u + ws.du_free;
   ws.tmp_p = s.tissue.v + ws.dv_free;
-  ws.delta0.resize(m);
-  ws.delta0.noalias() = ws.Hq * ws.tmp_q;
-  ws.delta0.noalias() += ws.Hp * ws.tmp_p;
+  ws.delta0.setZero(m);
+  add_rows_times(rq, ws.tmp_q, ws.xS, ws.delta0);
+  add_rows_times(rp, ws.tmp_p, ws.xS, ws.delta0);
   ws.delta0 *= h;
   ws.delta0 += ws.delta_begin;
   rep.t_w_ms = ms_since(t0);
@@ -464,8 +541,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
 
   // 7. corrective motion and integration (eq. 8-9)
   t0 = Clock::now();
-  ws.rhs_q.noalias() = ws.Hq.topRows(nl).transpose() * lambda;
-  ws.rhs_p.noalias() = ws.Hp.topRows(nl).transpose() * lambda;
+  rows_transpose_times(rq, nl, lambda, ws.xS, ws.rhs_q);
+  rows_transpose_times(rp, nl, lambda, ws.xS, ws.rhs_p);
   ws.corr_q.resize(nq);
   ws.corr_p.resize(np);
   ws.arm.chol.solve(ws.rhs_q, ws.corr_q);

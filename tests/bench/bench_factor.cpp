@@ -79,7 +79,7 @@ struct FrameRows {
       task.target = &f.m->targets[0].map;
       step_frame(f.m->sys, s, fs, task, f.ws);
       FrameRows x;
-      x.Hp = f.ws.Hp;
+      x.Hp = f.ws.rows_p.dense(f.m->tissue->num_dofs());
       f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
       return x;
     }();

@@ -140,7 +140,8 @@ MatX rows_rhs(int n, const std::vector<int>& rows, int cols, std::mt19937& g) {
 }  // namespace
 
 // inverse_gram (G = Bᵀ A⁻¹ B from one triangular solve) against the dense Bᵀ A⁻¹ B, on a
-// simplicial and a supernodal factor, with dense and with row-sparse right-hand sides.
+// simplicial and a supernodal factor, with dense and with row-sparse right-hand sides, and
+// inverse_gram_rows (the row-sparse B given by its rows) against the same.
 TEST_P(CholmodSolverKernels, InverseGramMatchesDenseOnBothFactorKinds) {
   std::mt19937 g(11);
   for (int n : {6, 12}) {
@@ -159,6 +160,16 @@ TEST_P(CholmodSolverKernels, InverseGramMatchesDenseOnBothFactorKinds) {
       const MatX Gd = B.transpose() * llt.solve(B);
       EXPECT_LT((G - Gd).cwiseAbs().maxCoeff(), 1e-12 * Gd.cwiseAbs().maxCoeff()) << "n = " << n;
     }
+    // inverse_gram_rows: B given by its non-zero rows only, in any order, a repeated row adding up
+    std::vector<int> rows{some.rbegin(), some.rend()};
+    rows.push_back(some.front());
+    MatX Bs = MatX::Random(static_cast<Eigen::Index>(rows.size()), 4);
+    MatX B = MatX::Zero(A.rows(), 4);
+    for (size_t i = 0; i < rows.size(); ++i) B.row(rows[i]) += Bs.row(static_cast<Eigen::Index>(i));
+    MatX G(4, 4);
+    s.inverse_gram_rows(rows, Bs, G);
+    const MatX Gd = B.transpose() * llt.solve(B);
+    EXPECT_LT((G - Gd).cwiseAbs().maxCoeff(), 1e-12 * Gd.cwiseAbs().maxCoeff()) << "rows, n = " << n;
   }
 }
 

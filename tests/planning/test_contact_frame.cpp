@@ -76,8 +76,8 @@ TEST(ContactFrame, ComplianceEqualsDenseSchurComplement) {
   ASSERT_TRUE(r.status.ok()) << r.status.cause;
   ASSERT_GT(r.num_contacts, 0);
   const MatX Aq = MatX(ws.arm.A), Ap = MatX(ws.tissue.A);
-  const MatX Wd = set.h * set.h *
-                  (ws.Hq * Aq.inverse() * ws.Hq.transpose() + ws.Hp * Ap.inverse() * ws.Hp.transpose());
+  const MatX Hq = ws.rows_q.dense(st->arm->num_dofs()), Hp = ws.rows_p.dense(st->tissue->num_dofs());
+  const MatX Wd = set.h * set.h * (Hq * Aq.inverse() * Hq.transpose() + Hp * Ap.inverse() * Hp.transpose());
   EXPECT_LE((ws.W - Wd).norm(), 1e-10 * Wd.norm());
   std::printf("  %d rows (%d actuators, %d contacts, %d effector): |W - dense| / |W| = %.2e\n",
               static_cast<int>(ws.W.rows()), r.num_actuators, r.num_contacts, r.num_effector_rows,
@@ -140,7 +140,7 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
     FrameWorkspace w2 = make_frame_workspace(st->sys);
     FrameSettings s2 = set;
     step_frame(st->sys, probe, s2, EffectorTask{}, w2);  // only to get rows at the settled state
-    G = w2.Hp.middleRows(r.num_actuators, w2.contacts.size());
+    G = w2.rows_p.dense(tissue.num_dofs()).middleRows(r.num_actuators, w2.contacts.size());
     ASSERT_EQ(static_cast<int>(w2.contacts.size()), c);
     g_target = G * s.tissue.p;
   }

@@ -74,6 +74,9 @@ class CholmodSolver {
   /// instead of two, and the columns of L that sparse right-hand sides never reach are skipped.
   /// Requires a successful factorize().
   void inverse_gram(ConstRef<MatX> B, Ref<MatX> G);
+  /// inverse_gram() of the B whose only non-zero rows are `rows` (row rows[i] of B is row i of
+  /// Bs; rows in range; a repeated row adds up), without forming B.
+  void inverse_gram_rows(const std::vector<int>& rows, ConstRef<MatX> Bs, Ref<MatX> G);
   /// x = A^-1 b.
   void solve(ConstRef<VecX> b, Ref<VecX> x);
   VecX solve(ConstRef<VecX> b);

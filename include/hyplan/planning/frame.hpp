@@ -130,11 +130,29 @@ struct FrameWorkspace {
   bool bvh_built = false;
   std::vector<Contact> contacts;
   VecX du_free, dv_free;
-  MatX Hq, Hp;   // rows × dofs
+  /// One side's constraint rows [actuators, contacts, effectors] over the columns they touch
+  /// (the arm: joints and probe twist; the tissue: the grid nodes of the contact triangles and
+  /// of the targets), not over all the side's coordinates.
+  struct SideRows {
+    std::vector<int> cols;       // touched columns, increasing
+    std::vector<int> pos;        // per coordinate of the side: its index in cols, −1 if untouched
+    std::vector<double> values;  // rows × cols.size(), column-major; room for rows × all coordinates
+    int rows = 0;                // (so a frame allocates only when the row count grows)
+    Eigen::Map<MatX> H() { return {values.data(), rows, static_cast<Eigen::Index>(cols.size())}; }
+    Eigen::Map<const MatX> H() const { return {values.data(), rows, static_cast<Eigen::Index>(cols.size())}; }
+    /// The rows over all n coordinates of the side (zero off the touched columns).
+    MatX dense(int n) const {
+      MatX D = MatX::Zero(rows, n);
+      for (size_t a = 0; a < cols.size(); ++a) D.col(cols[a]) = H().col(static_cast<Eigen::Index>(a));
+      return D;
+    }
+  };
+  SideRows rows_q, rows_p;
   /// Scratch of one side's compliance H A⁻¹ Hᵀ (frame.cpp, side_compliance).
   struct Compliance {
-    std::vector<int> cols, rows;  // columns H touches, non-zero rows
-    MatX E, Z, HS, ZH, Ht, G, Wside;
+    std::vector<int> rows;   // non-zero rows
+    std::vector<double> ht;  // H_Sᵀ over the non-zero rows (room for all coordinates × rows)
+    MatX E, Z, ZH, G, Wside;
   };
   Compliance cq, cp;
   VecX rhs_q, rhs_p, corr_q, corr_p;
@@ -142,6 +160,7 @@ struct FrameWorkspace {
   VecX delta_begin, delta0;
   // per-frame scratch kept for its capacity (no heap allocation once sizes are stable)
   MatX3 samples_W, wall_V;
+  VecX xS;  // gathered or reduced values on one side's touched columns (room for all coordinates)
   VecX wall_x, u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, tmp_q, tmp_p, qlo, qhi;
   constraint::GsResult gs_result;
   MatX Heq, Hep;

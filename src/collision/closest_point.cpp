@@ -64,7 +64,10 @@ ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3&
   // edge ab: between the two vertex slabs and outside the face across ab
   // (vc is the signed area coordinate of c, scaled by |ab × ac|²)
   const double vc = d1 * d4 - d3 * d2;
+  // (each edge's denominator is its squared length: zero for a collapsed edge, which the
+  // degenerate path handles — 0/0 here would give NaN)
   if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+    if (!(d1 - d3 > 0.0)) return degenerate_triangle(p, a, b, c);
     const double t = d1 / (d1 - d3);
     return finish(1 - t, t, 0, TriangleRegion::kEdgeAB);
   }
@@ -77,6 +80,7 @@ ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3&
   // edge ca
   const double vb = d5 * d2 - d1 * d6;
   if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+    if (!(d2 - d6 > 0.0)) return degenerate_triangle(p, a, b, c);
     const double t = d2 / (d2 - d6);
     return finish(1 - t, 0, t, TriangleRegion::kEdgeCA);
   }
@@ -84,6 +88,7 @@ ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3&
   // edge bc
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0) {
+    if (!((d4 - d3) + (d5 - d6) > 0.0)) return degenerate_triangle(p, a, b, c);
     const double t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
     return finish(0, 1 - t, t, TriangleRegion::kEdgeBC);
   }

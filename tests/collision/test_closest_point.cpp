@@ -3,6 +3,10 @@
 #include <random>
 
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <tuple>
 #include <Eigen/Eigenvalues>
 
 #include "hyplan/collision/closest_point.hpp"
@@ -130,4 +134,26 @@ TEST(ClosestPoint, DegenerateTrianglesAreSegments) {
   const ClosestPoint s = closest_point_on_triangle(p, a, a, a);  // a point
   EXPECT_NEAR(s.squared_distance, p.squaredNorm(), 1e-15);
   EXPECT_NEAR(s.bary.sum(), 1.0, 1e-15);
+}
+
+// Triangles with two equal vertices, in every position, are their remaining segment — from any
+// side (a collapsed edge made the edge formulas divide 0 by 0: NaN distances, which broke the
+// BVH's best-first queue; found by the normal-exclusion test of test_triangle_bvh).
+TEST(ClosestPoint, TrianglesWithTwoEqualVerticesAreTheirSegment) {
+  std::mt19937 g(9);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Vec3 a(u(g), u(g), u(g)), b(u(g), u(g), u(g)), p(2 * u(g), 2 * u(g), 2 * u(g));
+    Vec3 q;
+    closest_point_on_segment(p, a, b, q);
+    const double d2 = (p - q).squaredNorm();
+    for (const auto& [x, y, z] : {std::tuple{a, a, b}, std::tuple{a, b, a}, std::tuple{b, a, a},
+                                  std::tuple{b, b, a}, std::tuple{b, a, b}, std::tuple{a, b, b}}) {
+      const ClosestPoint r = closest_point_on_triangle(p, x, y, z);
+      ASSERT_TRUE(std::isfinite(r.squared_distance)) << "trial " << trial;
+      EXPECT_NEAR(r.squared_distance, d2, 1e-14) << "trial " << trial;
+      EXPECT_LT((r.point - (r.bary(0) * x + r.bary(1) * y + r.bary(2) * z)).norm(), 1e-14);
+      EXPECT_NEAR(r.bary.sum(), 1.0, 1e-14);
+    }
+  }
 }

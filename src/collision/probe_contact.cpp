@@ -36,13 +36,19 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
     if (opts.max_per_sample > 1) {
       // the hits in TriangleBvh::within's order, as far as needed (usually a few of many): a
       // best-first traversal gives the same hits as sorting them all, without computing them all
+      // Triangles facing like a side already kept are passed over unevaluated (the queue's
+      // exclusion list holds the kept normals: the same test as `distinct` below).
       const size_t first = contacts.size();
+      queue.exclude.clear();
+      queue.exclude_cos = cos_side;
+      queue.normal_sign = sign;
       wall.nearest_first(x, reach, queue, [&](const TriangleHit& h) {
         const Vec3 n = sign * wall.face_normal(h.triangle);
         bool distinct = true;
         for (size_t k = first; k < contacts.size() && distinct; ++k)
           distinct = contacts[k].normal.dot(n) < cos_side;
         if (!distinct) return true;
+        queue.exclude.push_back(n);
         Contact c;
         c.sample = i;
         c.triangle = h.triangle;

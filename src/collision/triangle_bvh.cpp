@@ -94,6 +94,19 @@ int TriangleBvh::build_node(int first, int count, const MatX3& centroids, int le
 void TriangleBvh::leaf_box(Node& n) const {
   n.lo = Vec3::Constant(std::numeric_limits<double>::infinity());
   n.hi = -n.lo;
+  // the normal ball: centre the mean normal, radius the farthest normal (∞ with a zero normal)
+  Vec3 c = Vec3::Zero();
+  bool collapsed = false;
+  for (int i = n.first; i < n.first + n.count; ++i) {
+    const Vec3 nt = N_.row(order_[size_t(i)]).transpose();
+    collapsed = collapsed || nt.squaredNorm() == 0.0;
+    c += nt;
+  }
+  n.normal_centre = c / n.count;
+  n.normal_radius = 0.0;
+  for (int i = n.first; i < n.first + n.count; ++i)
+    n.normal_radius = std::max(n.normal_radius, (N_.row(order_[size_t(i)]).transpose() - n.normal_centre).norm());
+  if (collapsed) n.normal_radius = std::numeric_limits<double>::infinity();
   for (int i = n.first; i < n.first + n.count; ++i) {
     const int t = order_[size_t(i)];
     for (int k = 0; k < 3; ++k) {
@@ -110,14 +123,27 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
                           << V_.rows() << " vertices (the built topology), got " << V.rows());
   HYPLAN_THROW_UNLESS(V.allFinite(), "TriangleBvh::refit: expected finite vertex positions");
   V_ = V;
+  N_.resize(F_.rows(), 3);
+  for (Eigen::Index t = 0; t < F_.rows(); ++t) {
+    const Vec3 a = V_.row(F_(t, 0)).transpose();
+    const Vec3 n = (V_.row(F_(t, 1)).transpose() - a).cross(V_.row(F_(t, 2)).transpose() - a);
+    const double len = n.norm();
+    const Vec3 u = len > 0.0 ? Vec3(n / len) : Vec3::Zero();
+    N_.row(t) = u.transpose();
+  }
   // children have larger indices than their parent: a reverse sweep is bottom-up
   for (int i = static_cast<int>(nodes_.size()) - 1; i >= 0; --i) {
     Node& n = nodes_[size_t(i)];
     if (n.left < 0) {
       leaf_box(n);
     } else {
-      n.lo = nodes_[size_t(n.left)].lo.cwiseMin(nodes_[size_t(n.right)].lo);
-      n.hi = nodes_[size_t(n.left)].hi.cwiseMax(nodes_[size_t(n.right)].hi);
+      const Node& l = nodes_[size_t(n.left)];
+      const Node& r = nodes_[size_t(n.right)];
+      n.lo = l.lo.cwiseMin(r.lo);
+      n.hi = l.hi.cwiseMax(r.hi);
+      n.normal_centre = 0.5 * (l.normal_centre + r.normal_centre);
+      n.normal_radius = std::max((l.normal_centre - n.normal_centre).norm() + l.normal_radius,
+                                 (r.normal_centre - n.normal_centre).norm() + r.normal_radius);
     }
   }
 }
@@ -210,9 +236,24 @@ inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const Triangl
 }
 }  // namespace
 
+// For unit n, m: n·m ≥ cos ⇔ |n − m| ≤ chord = √(2 − 2 cos). Every normal of the node is within
+// radius of its centre, so |n − m| ≤ |centre − m| + radius; a margin of 1e-9 (far above the
+// rounding of these sums, far below any angle that matters) keeps the test on the safe side.
+bool TriangleBvh::excluded(const Node& n, const NearestQueue& queue) const {
+  if (queue.exclude.empty() || !(n.normal_radius < 2.0)) return false;
+  const double chord = std::sqrt(std::max(0.0, 2.0 - 2.0 * queue.exclude_cos));
+  const double room = chord - n.normal_radius - 1e-9;
+  if (room <= 0.0) return false;
+  const Vec3 c = queue.normal_sign * n.normal_centre;
+  for (const Vec3& m : queue.exclude)  // the chord test needs |m| = 1: others act per triangle only
+    if (std::abs(m.squaredNorm() - 1.0) <= 1e-12 && (c - m).squaredNorm() <= room * room) return true;
+  return false;
+}
+
 void TriangleBvh::start_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const {
   queue.heap.clear();
   queue.hits.clear();
+  queue.passed_over = 0;
   if (nodes_.empty() || !(max_distance >= 0.0)) return;
   const double d2 = box_bound(p, nodes_[0].lo, nodes_[0].hi);
   if (d2 <= max_distance * max_distance) queue.heap.push_back({d2, 0, 0, -1});
@@ -230,9 +271,22 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
     queue.heap.pop_back();
     if (e.kind == 1) return &queue.hits[size_t(e.slot)];
     const Node& n = nodes_[size_t(e.index)];
+    if (excluded(n, queue)) {
+      ++queue.passed_over;
+      continue;
+    }
     if (n.left < 0) {
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
+        if (!queue.exclude.empty()) {
+          const Vec3 nt = queue.normal_sign * N_.row(t).transpose();
+          bool excluded = false;
+          for (const Vec3& m : queue.exclude) excluded = excluded || nt.dot(m) >= queue.exclude_cos;
+          if (excluded) {
+            ++queue.passed_over;
+            continue;
+          }
+        }
         const ClosestPoint cp = triangle_query(V_, F_, t, p);
         if (cp.squared_distance > r2) continue;
         queue.hits.push_back({t, cp.squared_distance, cp.point, cp.bary, cp.region});
@@ -243,18 +297,15 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
     for (int c : {n.left, n.right}) {
       const Node& ch = nodes_[size_t(c)];
       const double d2 = box_bound(p, ch.lo, ch.hi);
-      if (d2 <= r2) push({d2, 0, c, -1});
+      if (d2 > r2) continue;
+      if (excluded(ch, queue)) {
+        ++queue.passed_over;
+        continue;
+      }
+      push({d2, 0, c, -1});
     }
   }
   return nullptr;
-}
-
-Vec3 TriangleBvh::face_normal(int t) const {
-  HYPLAN_ASSERT(t >= 0 && t < F_.rows());
-  const Vec3 a = V_.row(F_(t, 0)).transpose();
-  const Vec3 n = (V_.row(F_(t, 1)).transpose() - a).cross(V_.row(F_(t, 2)).transpose() - a);
-  const double len = n.norm();
-  return len > 0.0 ? Vec3(n / len) : Vec3::Zero();
 }
 
 bool closest_triangle_brute_force(ConstRef<MatX3> V, const MatX3i& F, const Vec3& p,

@@ -231,3 +231,80 @@ TEST(TriangleBvh, RoundingLevelTiesAcrossLeavesKeepTheExactOrder) {
   }
   EXPECT_GT(found, 0);
 }
+
+// The normal exclusion of nearest_first (triangles and whole subtrees facing like a side already
+// kept are passed over) leaves a distinct-sides visit — detect_contacts' — exactly as it is: on a
+// tube seen from inside (the probe's case) and on a soup with collapsed triangles, for side angles
+// below and above 60° and 90°, both normal signs, before and after a refit.
+TEST(TriangleBvh, NormalExclusionLeavesTheDistinctSidesVisitUnchanged) {
+  std::mt19937 rng(77);
+  TriangleMesh tube = test::tube(0.012, 0.14, 32, 56, true, -0.06);
+  {  // 60 collapsed triangles (a, a, b) on the wall, among the good ones: zero normals
+    const Eigen::Index n0 = tube.F.rows();
+    tube.F.conservativeResize(n0 + 60, 3);
+    for (int t = 0; t < 60; ++t) {
+      const int a = tube.F(29 * t, 0), b = tube.F(29 * t, 1);
+      tube.F.row(n0 + t) << a, a, b;
+    }
+  }
+  TriangleMesh soup = triangle_soup(500, rng);
+  for (int t = 0; t < 40; ++t) soup.V.row(3 * (11 * t) + 2) = soup.V.row(3 * (11 * t));  // collapsed
+  long skipped = 0, queries = 0;
+  for (const TriangleMesh* m : std::vector<const TriangleMesh*>{&tube, &soup}) {
+    TriangleBvh bvh;
+    bvh.build(m->V, m->F, 4);
+    const bool is_tube = m == &tube;
+    std::uniform_real_distribution<double> u(-1.2, 1.2), ax(-0.05, 0.07), rad(-0.004, 0.004);
+    TriangleBvh::NearestQueue plain, pruned;
+    for (int round = 0; round < 2; ++round) {
+      for (int q = 0; q < 150; ++q) {
+        const Vec3 p = is_tube ? Vec3(ax(rng), rad(rng), rad(rng)) : Vec3(u(rng), u(rng), u(rng));
+        const double reach = is_tube ? 0.015 : 0.6;
+        {  // with collapsed triangles too, the plain traversal is within()'s order
+          std::vector<TriangleHit> all;
+          bvh.within(p, reach, all);
+          std::vector<int> got, expect;
+          plain.exclude.clear();
+          bvh.nearest_first(p, reach, plain, [&](const TriangleHit& h) {
+            got.push_back(h.triangle);
+            return true;
+          });
+          for (const TriangleHit& h : all) expect.push_back(h.triangle);
+          ASSERT_EQ(got, expect) << (is_tube ? "tube" : "soup") << " query " << q;
+        }
+        for (double angle : {0.5, 1.0471975511965976, 1.3, 2.0}) {
+          for (double sign : {1.0, -1.0}) {
+            const double cs = std::cos(angle);
+            auto run = [&](TriangleBvh::NearestQueue& queue, bool exclude) {
+              std::vector<int> kept;
+              std::vector<Vec3> normals;
+              queue.exclude.clear();
+              queue.exclude_cos = cs;
+              queue.normal_sign = sign;
+              bvh.nearest_first(p, reach, queue, [&](const TriangleHit& h) {
+                const Vec3 n = sign * bvh.face_normal(h.triangle);
+                for (const Vec3& k : normals)
+                  if (k.dot(n) >= cs) return true;
+                kept.push_back(h.triangle);
+                normals.push_back(n);
+                if (exclude) queue.exclude.push_back(n);
+                return kept.size() < 4;
+              });
+              return kept;
+            };
+            const std::vector<int> a = run(plain, false), b = run(pruned, true);
+            EXPECT_EQ(a, b) << (is_tube ? "tube" : "soup") << " query " << q << " angle " << angle << " sign " << sign;
+            EXPECT_EQ(plain.passed_over, 0);
+            skipped += pruned.passed_over;
+            ++queries;
+          }
+        }
+      }
+      MatX3 V = m->V;
+      bvh.refit(deform(V, rng, is_tube ? 0.002 : 0.2));
+    }
+  }
+  // the exclusion did pass over work
+  EXPECT_GT(skipped, queries);
+  std::printf("  passed over %.1f nodes/triangles per query\n", static_cast<double>(skipped) / queries);
+}

@@ -66,6 +66,17 @@ class TriangleBvh {
     };
     std::vector<Entry> heap;
     std::vector<TriangleHit> hits;
+    /// Triangles to pass over without computing their distance: those whose unit normal (face
+    /// normal × normal_sign) has a dot product ≥ exclude_cos with one of these unit vectors; whole
+    /// subtrees whose normals all do are not opened (each node bounds its normals by a ball,
+    /// see Node). The visit may add to the list as it goes; it is read as nodes are reached. For
+    /// a visit that turns such triangles down anyway (and whose criterion only tightens), the
+    /// hits it accepts are the same as without the list. Empty by default; start_nearest does not
+    /// clear it.
+    std::vector<Vec3> exclude;
+    double exclude_cos = 1.0;
+    double normal_sign = 1.0;
+    long passed_over = 0;  ///< nodes and triangles skipped by the exclusion (since start_nearest)
   };
   /// The triangles within max_distance of p one at a time, in within()'s order (distance, then
   /// triangle index; exactly, ties at rounding level included: boxes are ordered by a bound that
@@ -81,8 +92,10 @@ class TriangleBvh {
   }
 
   /// Unit face normal (V_j − V_i) × (V_k − V_i) / ‖·‖ at the current positions (zero if
-  /// degenerate).
-  Vec3 face_normal(int triangle) const;
+  /// degenerate); computed by build/refit.
+  Vec3 face_normal(int triangle) const {
+    return N_.row(triangle).transpose();
+  }
 
   int num_faces() const { return static_cast<int>(F_.rows()); }
   int num_nodes() const { return static_cast<int>(nodes_.size()); }
@@ -93,6 +106,11 @@ class TriangleBvh {
  private:
   struct Node {
     Vec3 lo, hi;
+    // the unit normals below lie within `normal_radius` of `normal_centre` (Euclidean, in R³;
+    // infinite when a triangle below has collapsed): by the triangle inequality the subtree is
+    // skipped when |centre − m| + radius ≤ the chord of the exclusion angle
+    Vec3 normal_centre = Vec3::Zero();
+    double normal_radius = 0.0;
     int first = 0, count = 0;   // faces order_[first, first + count) under this node
     int left = -1, right = -1;  // children (both -1 for a leaf); always > this node's index
   };
@@ -100,8 +118,10 @@ class TriangleBvh {
   void start_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const;
   const TriangleHit* next_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const;
   void leaf_box(Node& n) const;
+  bool excluded(const Node& n, const NearestQueue& queue) const;
 
   MatX3 V_;
+  MatX3 N_;  // unit face normals at V_
   MatX3i F_;
   std::vector<Node> nodes_;
   std::vector<int> order_;

@@ -136,10 +136,15 @@ TissueWorkspace Tissue::make_workspace() const {
 }
 
 void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const {
-  HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
   // rotations, Σ R K Rᵀ node block by node block and the rotation part of the forces of the grid
   // and the embedded organ elements (eq. 10), then f = that − K_p (p − p_rest): the elastic forces
   // and the springs' in one product with the tangent (CorotationalElements)
+  rotation_part(s, ws);
+  ws.f.noalias() -= ws.K_p * ws.d;
+}
+
+void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
+  HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
   ws.d = s.p - p_rest_;
   ws.f.setZero(num_dofs());
   elements_.clear(ws.blocks);
@@ -148,24 +153,41 @@ void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws)
   elements_.write(ws.blocks.data(), val);
   for (size_t k = 0; k < held_.size(); ++k)
     for (int c = 0; c < 3; ++c) val[spring_slots_[3 * k + c]] += params_.spring_stiffness;
-  ws.f.noalias() -= ws.K_p * ws.d;
 }
 
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(std::isfinite(h) && h > 0, "time_step: expected a finite value > 0 s, got " << h);
-  compute_forces_stiffness(s, ws);
+  HYPLAN_THROW_UNLESS(s.v.size() == num_dofs(), "tissue state: expected " << num_dofs() << " velocities");
+  rotation_part(s, ws);  // ws.f: the rotation part of the forces so far
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
-  const double c2 = h * beta + h * h;
-  const int nnz = static_cast<int>(pattern_.nonZeros());
-  for (int k = 0; k < nnz; ++k)
-    ws.A.valuePtr()[k] = (1 + h * alpha) * M_p_.valuePtr()[k] + c2 * ws.K_p.valuePtr()[k];
-  // b = h f − hα M v − c₂ K v, products into workspace vectors (no temporaries)
-  ws.Mv.resize(num_dofs());
-  ws.Kv.resize(num_dofs());
-  ws.Mv.noalias() = M_p_ * s.v;
-  ws.Kv.noalias() = ws.K_p * s.v;
-  ws.b = h * ws.f - (h * alpha) * ws.Mv - c2 * ws.Kv;
+  const double c1 = 1 + h * alpha, c2 = h * beta + h * h;
+  // One pass over the common pattern of K_p, M_p and A_p (K_p and M_p symmetric, so column j's
+  // entries K_ij give (K w)_i): A = c₁ M + c₂ K, f = f_rot − K d, and
+  // b = h f − hα M v − c₂ K v = h f_rot − K (h d + c₂ v) − M (hα v).
+  const int n = num_dofs();
+  ws.Kv.setZero(n);  // K d
+  ws.Mv.setZero(n);  // K (h d + c₂ v) + M (hα v)
+  const int* outer = pattern_.outerIndexPtr();
+  const int* inner = pattern_.innerIndexPtr();
+  const double* kv = ws.K_p.valuePtr();
+  const double* mv = M_p_.valuePtr();
+  double* av = ws.A.valuePtr();
+  const double* d = ws.d.data();
+  const double* v = s.v.data();
+  double* kd = ws.Kv.data();
+  double* y = ws.Mv.data();
+  for (int j = 0; j < n; ++j) {
+    const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
+    for (int p = outer[j]; p < outer[j + 1]; ++p) {
+      const int i = inner[p];
+      av[p] = c1 * mv[p] + c2 * kv[p];
+      kd[i] += kv[p] * dj;
+      y[i] += kv[p] * wj + mv[p] * uj;
+    }
+  }
+  ws.b = h * ws.f - ws.Mv;
+  ws.f -= ws.Kv;
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);

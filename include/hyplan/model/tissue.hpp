@@ -54,7 +54,7 @@ struct TissueWorkspace {
   VecX f;                       ///< total internal force (3G)
   VecX b;
   VecX d;                       ///< p − p_rest (scratch)
-  VecX Mv, Kv;                  ///< M_p v, K_p v (scratch)
+  VecX Mv, Kv;                  ///< products with M_p and K_p (scratch)
   std::vector<double> blocks;   ///< node-block accumulator of the rotated stiffness (scratch)
   CholmodSolver chol;
   double h = 0;
@@ -95,6 +95,10 @@ class Tissue {
   const SpMat& mass() const { return M_p_; }
 
  private:
+  /// d = p − p_rest, K_p (rotated blocks and springs) and f = the rotation part of the forces
+  /// (compute_forces_stiffness then subtracts K_p d).
+  void rotation_part(const TissueState& s, TissueWorkspace& ws) const;
+
   TissueParams params_;
   mapping::RegularGrid grid_W_;
   FemModel grid_fem_;

@@ -61,18 +61,26 @@ const char* to_string(RotationMethod m) { return m == RotationMethod::polar ? "p
 // to the polar factor and is backward stable (N. J. Higham, "Computing the polar decomposition with
 // applications", SIAM J. Sci. Stat. Comput. 7, 1986); a few 3×3 inverses instead of a Jacobi SVD.
 // Inverted, degenerate or slowly converging cases take the SVD, which also fixes the sign.
+//
+// Stopping: the iteration's error obeys ‖X₊ − U‖ ≤ ½‖X⁻¹‖ ‖X − U‖², and near convergence the
+// step ‖X₊ − X‖ is the error of X, so once ½‖X⁻¹‖_F (3·change)² ≤ ε the new iterate is already
+// the polar factor to rounding and is returned without the step that would confirm it. An
+// undeformed element (F = I exactly, common far from contact) is its own answer.
 Mat3 polar_rotation(const Mat3& F) {
+  if (F == Mat3::Identity()) return F;
   const double det = F.determinant();
   const double fn = F.norm();
+  constexpr double eps = std::numeric_limits<double>::epsilon();
   if (det > 1e-6 * fn * fn * fn) {
     Mat3 R = F;
     for (int it = 0; it < 20; ++it) {
       const Mat3 Rinv = R.inverse();
-      const double zeta = it < 6 ? std::sqrt(std::sqrt(Rinv.squaredNorm() / R.squaredNorm())) : 1.0;
+      const double inv2 = Rinv.squaredNorm();
+      const double zeta = it < 6 ? std::sqrt(std::sqrt(inv2 / R.squaredNorm())) : 1.0;
       const Mat3 Rn = 0.5 * (zeta * R + Rinv.transpose() / zeta);
       const double change = (Rn - R).lpNorm<Eigen::Infinity>();
       R = Rn;
-      if (change <= 4 * std::numeric_limits<double>::epsilon()) return R;
+      if (change <= 4 * eps || 4.5 * std::sqrt(inv2) * change * change <= eps) return R;
     }
   }
   Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);

@@ -283,6 +283,7 @@ struct CholmodSolver::Impl {
   std::vector<int> reached;
   MatX C;
   MatX B_full;  // inverse_gram_rows with CHOLMOD's kernel
+  VecX g_tmp;   // gram_rhs_* scratch
 };
 
 CholmodSolver::CholmodSolver() : impl_(std::make_unique<Impl>()) {}
@@ -546,6 +547,9 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
     const Eigen::Map<const MatX, 0, Eigen::OuterStride<>> Y(static_cast<const double*>((*set.X)->x), n, nc,
                                                             Eigen::OuterStride<>(static_cast<Eigen::Index>((*set.X)->d)));
     gram(Y, G);
+    m.C = Y;  // kept for the gram_rhs_* products: every row reached
+    m.reached.resize(static_cast<size_t>(n));
+    for (int k = 0; k < n; ++k) m.reached[static_cast<size_t>(k)] = k;
     return;
   }
   HYPLAN_DEMAND(m.L->is_ll);
@@ -607,6 +611,78 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
   m.C.resize(n, nc);
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
   gram(m.C.topRows(nr), G);
+}
+
+void CholmodSolver::lower_solve(ConstRef<VecX> b, VecX& z) {
+  Impl& m = *impl_;
+  HYPLAN_DEMAND(m.factorized && b.size() == m.n);
+  z.resize(m.n);
+  for (int k = 0; k < m.n; ++k) z(k) = b(m.perm[k]);
+  if (m.own()) {
+    Eigen::Map<MatX> Z(z.data(), m.n, 1);
+    m.sn.lower_solve_in_place(Z);
+    return;
+  }
+  const Impl::SolveSet set = m.solve_set(1);
+  cholmod_dense bd{};
+  bd.nrow = static_cast<size_t>(m.n);
+  bd.ncol = 1;
+  bd.nzmax = bd.nrow;
+  bd.d = bd.nrow;
+  bd.x = z.data();
+  bd.xtype = CHOLMOD_REAL;
+  bd.dtype = CHOLMOD_DOUBLE;
+  HYPLAN_DEMAND(m.L->is_ll);
+  cholmod_solve2(CHOLMOD_L, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
+  HYPLAN_DEMAND(*set.X != nullptr);
+  const double* xs = static_cast<const double*>((*set.X)->x);
+  for (int k = 0; k < m.n; ++k) z(k) = xs[k];
+}
+
+void CholmodSolver::upper_solve(ConstRef<VecX> z, Ref<VecX> x) {
+  Impl& m = *impl_;
+  HYPLAN_DEMAND(m.factorized && z.size() == m.n && x.size() == m.n);
+  MatX& w = *m.solve_set(1).Bp;
+  w = z;
+  if (m.own()) {
+    m.sn.upper_solve_in_place(w);
+  } else {
+    const Impl::SolveSet set = m.solve_set(1);
+    cholmod_dense bd{};
+    bd.nrow = static_cast<size_t>(m.n);
+    bd.ncol = 1;
+    bd.nzmax = bd.nrow;
+    bd.d = bd.nrow;
+    bd.x = w.data();
+    bd.xtype = CHOLMOD_REAL;
+    bd.dtype = CHOLMOD_DOUBLE;
+    HYPLAN_DEMAND(m.L->is_ll);
+    cholmod_solve2(CHOLMOD_Lt, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
+    HYPLAN_DEMAND(*set.X != nullptr);
+    const double* xs = static_cast<const double*>((*set.X)->x);
+    for (int k = 0; k < m.n; ++k) w(k, 0) = xs[k];
+  }
+  for (int k = 0; k < m.n; ++k) x(m.perm[k]) = w(k, 0);
+}
+
+void CholmodSolver::gram_rhs_dot(ConstRef<VecX> z, Ref<VecX> out) {
+  Impl& m = *impl_;
+  const Eigen::Index nc = out.size(), nr = static_cast<Eigen::Index>(m.reached.size());
+  HYPLAN_DEMAND(z.size() == m.n && m.C.cols() >= nc && m.C.rows() >= nr);
+  if (m.g_tmp.size() < m.n) m.g_tmp.resize(m.n);
+  auto zr = m.g_tmp.head(nr);  // z on the reached rows, then one product with the stored rows
+  for (Eigen::Index a = 0; a < nr; ++a) zr(a) = z(m.reached[static_cast<size_t>(a)]);
+  out.noalias() = m.C.topLeftCorner(nr, nc).transpose() * zr;
+}
+
+void CholmodSolver::gram_rhs_add(ConstRef<VecX> c, double s, Ref<VecX> z) {
+  Impl& m = *impl_;
+  const Eigen::Index nr = static_cast<Eigen::Index>(m.reached.size());
+  HYPLAN_DEMAND(z.size() == m.n && m.C.cols() >= c.size() && m.C.rows() >= nr);
+  if (m.g_tmp.size() < m.n) m.g_tmp.resize(m.n);
+  auto y = m.g_tmp.head(nr);
+  y.noalias() = m.C.topLeftCorner(nr, c.size()) * c;
+  for (Eigen::Index a = 0; a < nr; ++a) z(m.reached[static_cast<size_t>(a)]) += s * y(a);
 }
 
 int CholmodSolver::rows() const { return impl_->n; }

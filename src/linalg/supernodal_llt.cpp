@@ -491,8 +491,13 @@ void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
 }
 
 void SupernodalLlt::solve_in_place(Ref<MatX> X) {
+  lower_solve_in_place(X);
+  upper_solve_in_place(X);
+}
+
+void SupernodalLlt::lower_solve_in_place(Ref<MatX> X) {
   HYPLAN_DEMAND(X.rows() == n_);
-  // forward: a supernode whose rows of X are all zero when its turn comes would leave X as it is
+  // a supernode whose rows of X are all zero when its turn comes would leave X as it is
   // (L₁₁⁻¹ 0 = 0, nothing to subtract below): skipped, which is exact. Right-hand sides that
   // live on the rows eliminated last (the corrective motion's Hᵀλ) reach only the trailing ones.
   for (int t = 0; t < nsuper_; ++t) {
@@ -500,6 +505,10 @@ void SupernodalLlt::solve_in_place(Ref<MatX> X) {
     if ((X.middleRows(k1, nc).array() == 0.0).all()) continue;
     forward_supernode(t, X);
   }
+}
+
+void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
+  HYPLAN_DEMAND(X.rows() == n_);
   const Eigen::Index ncols = X.cols();
   for (int t = nsuper_ - 1; t >= 0; --t) {
     const int k1 = super_[t], nc = super_[t + 1] - k1, nr = pi_[t + 1] - pi_[t], nb = nr - nc;

@@ -161,7 +161,9 @@ void side_compliance(CholmodSolver& chol, const FrameWorkspace::SideRows& r, Fra
     if (ns > 0 && H.row(i).cwiseAbs().maxCoeff() > 0) cw.rows.push_back(i);
   const int nr = static_cast<int>(cw.rows.size());
   cw.Wside.setZero(m, m);
+  cw.path = FrameWorkspace::Compliance::none;
   if (ns == 0 || nr == 0) return;
+  cw.path = ns <= nr ? FrameWorkspace::Compliance::columns : FrameWorkspace::Compliance::rows_path;
   if (ns <= nr) {
     cw.E.setIdentity(ns, ns);
     cw.Z.resize(ns, ns);
@@ -180,14 +182,37 @@ void side_compliance(CholmodSolver& chol, const FrameWorkspace::SideRows& r, Fra
       for (int a = 0; a < nr; ++a) cw.Wside(cw.rows[a], cw.rows[b]) = cw.G(a, b);
   }
 }
-// y = H_Sᵀ λ over the side's n coordinates (zero off S); first `rows` rows of H
-void rows_transpose_times(const FrameWorkspace::SideRows& r, int rows, const VecX& lambda, VecX& scratch_v,
-                          VecX& y) {
-  const size_t ns = r.cols.size(), n = r.pos.size();
-  auto yS = scratch(scratch_v, ns, n);
-  yS.noalias() = r.H().topRows(rows).transpose() * lambda;
-  y.setZero(static_cast<Eigen::Index>(n));
-  for (size_t a = 0; a < ns; ++a) y(r.cols[a]) = yS(static_cast<Eigen::Index>(a));
+// The free motion's violations δ += H A⁻¹ b from z = L⁻¹ P b and the compliance's forward solve
+// Y = L⁻¹ P B (CholmodSolver::gram_rhs_dot): B = E_S (columns path) gives (A⁻¹ b)_S = Yᵀ z, then
+// H_S times it; B = H_Sᵀ over the non-zero rows (rows path) gives those rows of H A⁻¹ b directly.
+void add_free_violations(CholmodSolver& chol, const FrameWorkspace::SideRows& r,
+                         const FrameWorkspace::Compliance& cw, const VecX& z, VecX& scratch_v, VecX& delta) {
+  const size_t room = r.pos.size() + static_cast<size_t>(r.rows);
+  if (cw.path == FrameWorkspace::Compliance::columns) {
+    auto t = scratch(scratch_v, r.cols.size(), room);
+    chol.gram_rhs_dot(z, t);
+    delta.noalias() += r.H() * t;
+  } else if (cw.path == FrameWorkspace::Compliance::rows_path) {
+    auto t = scratch(scratch_v, cw.rows.size(), room);
+    chol.gram_rhs_dot(z, t);
+    for (size_t a = 0; a < cw.rows.size(); ++a) delta(cw.rows[a]) += t(static_cast<Eigen::Index>(a));
+  }
+}
+// z += s · L⁻¹ P Hᵀ λ (λ on the first nl rows; the effector rows carry no force), from the same Y:
+// Hᵀλ = E_S (H_Sᵀ λ) on the columns path, = B (λ on the non-zero rows) on the rows path
+void add_corrective(CholmodSolver& chol, const FrameWorkspace::SideRows& r,
+                    const FrameWorkspace::Compliance& cw, const VecX& lambda, double s, VecX& scratch_v, VecX& z) {
+  const int nl = static_cast<int>(lambda.size());
+  const size_t room = r.pos.size() + static_cast<size_t>(r.rows);
+  if (cw.path == FrameWorkspace::Compliance::columns) {
+    auto c = scratch(scratch_v, r.cols.size(), room);
+    c.noalias() = r.H().topRows(nl).transpose() * lambda;
+    chol.gram_rhs_add(c, s, z);
+  } else if (cw.path == FrameWorkspace::Compliance::rows_path) {
+    auto c = scratch(scratch_v, cw.rows.size(), room);
+    for (size_t a = 0; a < cw.rows.size(); ++a) c(static_cast<Eigen::Index>(a)) = cw.rows[a] < nl ? lambda(cw.rows[a]) : 0.0;
+    chol.gram_rhs_add(c, s, z);
+  }
 }
 // δ += H_S x_S
 void add_rows_times(const FrameWorkspace::SideRows& r, const VecX& x, VecX& scratch_v, VecX& delta) {
@@ -317,10 +342,10 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
   if (!rep.status.ok()) return rep;
   t0 = Clock::now();
-  ws.du_free.resize(nq);
-  ws.dv_free.resize(np);
-  ws.arm.chol.solve(ws.arm.b, ws.du_free);
-  ws.tissue.chol.solve(ws.tissue.b, ws.dv_free);
+  // the free motion A⁻¹ b in halves: z = L⁻¹ P b now; the back substitution once, in step 7,
+  // for the free and the corrective motion together (A⁻¹(b + h Hᵀλ))
+  ws.arm.chol.lower_solve(ws.arm.b, ws.z_q);
+  ws.tissue.chol.lower_solve(ws.tissue.b, ws.z_p);
   rep.t_free_ms = ms_since(t0);
 
   // 3. collision
@@ -420,11 +445,12 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   VecX& u = ws.u;
   u.resize(nq);
   s.arm.velocity(u);
-  ws.tmp_q = u + ws.du_free;
-  ws.tmp_p = s.tissue.v + ws.dv_free;
+  // δ⁰ = δ_begin + h H (u + A⁻¹ b)
   ws.delta0.setZero(m);
-  add_rows_times(rq, ws.tmp_q, ws.xS, ws.delta0);
-  add_rows_times(rp, ws.tmp_p, ws.xS, ws.delta0);
+  add_rows_times(rq, u, ws.xS, ws.delta0);
+  add_rows_times(rp, s.tissue.v, ws.xS, ws.delta0);
+  add_free_violations(ws.arm.chol, rq, ws.cq, ws.z_q, ws.xS, ws.delta0);
+  add_free_violations(ws.tissue.chol, rp, ws.cp, ws.z_p, ws.xS, ws.delta0);
   ws.delta0 *= h;
   ws.delta0 += ws.delta_begin;
   rep.t_w_ms = ms_since(t0);
@@ -541,16 +567,15 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
 
   // 7. corrective motion and integration (eq. 8-9)
   t0 = Clock::now();
-  rows_transpose_times(rq, nl, lambda, ws.xS, ws.rhs_q);
-  rows_transpose_times(rp, nl, lambda, ws.xS, ws.rhs_p);
-  ws.corr_q.resize(nq);
-  ws.corr_p.resize(np);
-  ws.arm.chol.solve(ws.rhs_q, ws.corr_q);
-  ws.tissue.chol.solve(ws.rhs_p, ws.corr_p);
+  // Δu = A⁻¹(b + h Hᵀλ): the corrective right-hand side joins z, then one back substitution
+  add_corrective(ws.arm.chol, rq, ws.cq, lambda, h, ws.xS, ws.z_q);
+  add_corrective(ws.tissue.chol, rp, ws.cp, lambda, h, ws.xS, ws.z_p);
   VecX& du = ws.du;
   VecX& dv = ws.dv;
-  du = ws.du_free + h * ws.corr_q;
-  dv = ws.dv_free + h * ws.corr_p;
+  du.resize(nq);
+  dv.resize(np);
+  ws.arm.chol.upper_solve(ws.z_q, du);
+  ws.tissue.chol.upper_solve(ws.z_p, dv);
   if (!du.allFinite() || !dv.allFinite()) {
     rep.status = {NumericStatus::not_finite, "corrective motion is not finite"};
     return rep;

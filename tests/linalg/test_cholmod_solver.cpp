@@ -173,6 +173,51 @@ TEST_P(CholmodSolverKernels, InverseGramMatchesDenseOnBothFactorKinds) {
   }
 }
 
+// The half solves and the products with the kept forward solve Y = L⁻¹ P B (the frame's free and
+// corrective motion): lower then upper is A⁻¹ b; Yᵀ L⁻¹ P b = Bᵀ A⁻¹ b; upper(lower(b) + s Y c) =
+// A⁻¹ (b + s B c) — after inverse_gram (dense B) and inverse_gram_rows (row-sparse B, rows last).
+TEST_P(CholmodSolverKernels, HalfSolvesAndKeptForwardSolveMatchDense) {
+  std::mt19937 g(21);
+  for (int n : {6, 12}) {
+    const SpMat A = grid_stencil(n, g, n == 6 ? 1 : 3);
+    const int N = static_cast<int>(A.rows());
+    std::vector<int> last;
+    for (int r = N - 1; r >= 0; r -= 13) last.push_back(r);
+    for (bool constrained : {false, true}) {
+      CholmodSolver s = make();
+      if (constrained) s.set_eliminate_last(last);
+      ASSERT_TRUE(s.compute(A).ok());
+      const Eigen::LLT<MatX> llt{MatX(A)};
+      const VecX b = VecX::Random(N);
+      VecX z, x(N);
+      s.lower_solve(b, z);
+      s.upper_solve(z, x);
+      const VecX xd = llt.solve(b);
+      EXPECT_LT((x - xd).cwiseAbs().maxCoeff(), 1e-12 * xd.cwiseAbs().maxCoeff());
+      for (bool by_rows : {false, true}) {
+        MatX B = MatX::Zero(N, 5), Bs = MatX::Random(static_cast<Eigen::Index>(last.size()), 5);
+        for (size_t i = 0; i < last.size(); ++i) B.row(last[i]) = Bs.row(static_cast<Eigen::Index>(i));
+        MatX G(5, 5);
+        if (by_rows) {
+          s.inverse_gram_rows(last, Bs, G);
+        } else {
+          s.inverse_gram(B, G);
+        }
+        VecX t(5);
+        s.gram_rhs_dot(z, t);
+        const VecX td = B.transpose() * xd;
+        EXPECT_LT((t - td).cwiseAbs().maxCoeff(), 1e-12 * td.cwiseAbs().maxCoeff()) << "n " << n;
+        const VecX c = VecX::Random(5);
+        VecX z2 = z, x2(N);
+        s.gram_rhs_add(c, 0.7, z2);
+        s.upper_solve(z2, x2);
+        const VecX x2d = llt.solve(b + 0.7 * B * c);
+        EXPECT_LT((x2 - x2d).cwiseAbs().maxCoeff(), 1e-12 * x2d.cwiseAbs().maxCoeff()) << "n " << n;
+      }
+    }
+  }
+}
+
 // Rows given to set_eliminate_last() come last in the ordering, and the solves and inverse_gram
 // are unchanged (to rounding) by the constraint.
 TEST_P(CholmodSolverKernels, EliminateLastOrdersTheGivenRowsLast) {

@@ -77,6 +77,16 @@ class CholmodSolver {
   /// inverse_gram() of the B whose only non-zero rows are `rows` (row rows[i] of B is row i of
   /// Bs; rows in range; a repeated row adds up), without forming B.
   void inverse_gram_rows(const std::vector<int>& rows, ConstRef<MatX> Bs, Ref<MatX> G);
+  /// The two halves of a solve, for callers that combine right-hand sides in between (the frame's
+  /// free and corrective motion, DESIGN.md §2b): z = L⁻¹ P b (in the factor's row order; leading
+  /// zero rows of P b are skipped), and x = Pᵀ L⁻ᵀ z; together x = A⁻¹ b.
+  void lower_solve(ConstRef<VecX> b, VecX& z);
+  void upper_solve(ConstRef<VecX> z, Ref<VecX> x);
+  /// With Y = L⁻¹ P B of the last inverse_gram()/inverse_gram_rows() (kept until the next one):
+  /// out = Yᵀ z (out.size() = B.cols()), and z += s · Y c, for z in the factor's row order. So
+  /// Bᵀ A⁻¹ b = Yᵀ (L⁻¹ P b), and A⁻¹ (b + s B c) = upper_solve(lower_solve(b) + s Y c).
+  void gram_rhs_dot(ConstRef<VecX> z, Ref<VecX> out);
+  void gram_rhs_add(ConstRef<VecX> c, double s, Ref<VecX> z);
   /// x = A^-1 b.
   void solve(ConstRef<VecX> b, Ref<VecX> x);
   VecX solve(ConstRef<VecX> b);

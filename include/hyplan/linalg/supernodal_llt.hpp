@@ -48,6 +48,10 @@ class SupernodalLlt {
 
   /// X := S⁻¹ X (after a successful factorize()).
   void solve_in_place(Ref<MatX> X);
+  /// X := L⁻¹ X (supernodes whose rows of X are zero at their turn are skipped: exact).
+  void lower_solve_in_place(Ref<MatX> X);
+  /// X := L⁻ᵀ X.
+  void upper_solve_in_place(Ref<MatX> X);
   /// X := L⁻¹ X. Supernodes whose rows of X are all zero and that no earlier supernode reaches are
   /// skipped; returns, in `rows`, the rows of X that can be nonzero afterwards (ascending) — the
   /// others are zero.

@@ -129,7 +129,7 @@ struct FrameWorkspace {
   TriangleBvh bvh;
   bool bvh_built = false;
   std::vector<Contact> contacts;
-  VecX du_free, dv_free;
+  VecX z_q, z_p;  // L⁻¹ P b of each side, then with the corrective right-hand side added
   /// One side's constraint rows [actuators, contacts, effectors] over the columns they touch
   /// (the arm: joints and probe twist; the tissue: the grid nodes of the contact triangles and
   /// of the targets), not over all the side's coordinates.
@@ -150,18 +150,19 @@ struct FrameWorkspace {
   SideRows rows_q, rows_p;
   /// Scratch of one side's compliance H A⁻¹ Hᵀ (frame.cpp, side_compliance).
   struct Compliance {
+    enum Path { none, columns, rows_path };
+    Path path = none;        // which form of Y = L⁻¹ P B the side's solver holds (frame.cpp)
     std::vector<int> rows;   // non-zero rows
     std::vector<double> ht;  // H_Sᵀ over the non-zero rows (room for all coordinates × rows)
     MatX E, Z, ZH, G, Wside;
   };
   Compliance cq, cp;
-  VecX rhs_q, rhs_p, corr_q, corr_p;
   MatX W;
   VecX delta_begin, delta0;
   // per-frame scratch kept for its capacity (no heap allocation once sizes are stable)
   MatX3 samples_W, wall_V;
   VecX xS;  // gathered or reduced values on one side's touched columns (room for all coordinates)
-  VecX wall_x, u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, tmp_q, tmp_p, qlo, qhi;
+  VecX wall_x, u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, qlo, qhi;
   constraint::GsResult gs_result;
   MatX Heq, Hep;
   std::vector<constraint::RowType> types;

@@ -390,18 +390,31 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
     for (int i = 0; i < 6; ++i) mq[tl_slots_[k_ + i + r * (k_ + j)]] += ws.M_probe(i, j);
   // eq. 7, entry by entry on the common pattern
   const double c1 = 1.0 + h * alpha, c2 = h * beta + h * h;
-  const double* kq = ws.K_q.valuePtr();
-  double* av = ws.A.valuePtr();
-  for (Eigen::Index e = 0; e < ws.A.nonZeros(); ++e) av[e] = c1 * mq[e] + c2 * kq[e];
   ws.u.resize(k_ + 6 + s.v_n.size());
   s.velocity(ws.u);
   ws.y_x = ws.forces.f + f_gravity_x_;
   ws.tau.noalias() = ws.J.transpose() * ws.y_x;
   ws.tau.head(k_) += ws.tau_robot_g;
   ws.tau.segment<6>(k_) += ws.tau_probe;
+  // one pass over the common (symmetric) pattern of A_q, M_q, K_q: A = c₁M + c₂K and
+  // b = hτ − (hα M + c₂ K) u
   ws.b = h * ws.tau;
-  ws.b.noalias() -= (h * alpha) * (ws.M_q * ws.u);
-  ws.b.noalias() -= c2 * (ws.K_q * ws.u);
+  {
+    const Eigen::Index n = ws.A.cols();
+    const int* outer = ws.A.outerIndexPtr();
+    const int* inner = ws.A.innerIndexPtr();
+    const double* kq = ws.K_q.valuePtr();
+    double* av = ws.A.valuePtr();
+    const double* u = ws.u.data();
+    double* b = ws.b.data();
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double mj = h * alpha * u[j], kj = c2 * u[j];
+      for (int p = outer[j]; p < outer[j + 1]; ++p) {
+        av[p] = c1 * mq[p] + c2 * kq[p];
+        b[inner[p]] -= mq[p] * mj + kq[p] * kj;
+      }
+    }
+  }
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "arm right-hand side b_q is not finite"};
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);

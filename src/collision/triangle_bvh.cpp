@@ -32,10 +32,11 @@ constexpr int kStackSize = 96;
 // point can land a few ulps outside the box). The traversals prune and order by it, so that they
 // agree exactly with a brute-force scan (the same triangles, the same order) even at
 // rounding-level ties.
-inline double box_bound(const Vec3& p, const Vec3& lo, const Vec3& hi) {
+// p_abs = max |p_i|, box_abs = max over the box's corners of |x_i| (kept per node by refit).
+inline double box_bound(const Vec3& p, double p_abs, const Vec3& lo, const Vec3& hi, double box_abs) {
   const double d2 = point_box_squared_distance(p, lo, hi);
   if (d2 == 0.0) return 0.0;
-  const double scale = p.cwiseAbs().maxCoeff() + std::max(lo.cwiseAbs().maxCoeff(), hi.cwiseAbs().maxCoeff());
+  const double scale = p_abs + box_abs;
   const double d = std::sqrt(d2) - 64.0 * std::numeric_limits<double>::epsilon() * scale;
   return d > 0.0 ? d * d : 0.0;
 }
@@ -115,6 +116,7 @@ void TriangleBvh::leaf_box(Node& n) const {
       n.hi = n.hi.cwiseMax(v);
     }
   }
+  n.abs_max = std::max(n.lo.cwiseAbs().maxCoeff(), n.hi.cwiseAbs().maxCoeff());
 }
 
 void TriangleBvh::refit(ConstRef<MatX3> V) {
@@ -141,6 +143,7 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
       const Node& r = nodes_[size_t(n.right)];
       n.lo = l.lo.cwiseMin(r.lo);
       n.hi = l.hi.cwiseMax(r.hi);
+      n.abs_max = std::max(l.abs_max, r.abs_max);
       n.normal_centre = 0.5 * (l.normal_centre + r.normal_centre);
       n.normal_radius = std::max((l.normal_centre - n.normal_centre).norm() + l.normal_radius,
                                  (r.normal_centre - n.normal_centre).norm() + r.normal_radius);
@@ -150,6 +153,7 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
 
 bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
                           BvhQueryStats* stats) const {
+  const double p_abs = p.cwiseAbs().maxCoeff();
   if (nodes_.empty() || !(max_distance >= 0.0)) return false;
   double best_d2 = max_distance * max_distance;
   int best_t = -1;
@@ -157,7 +161,7 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
   // (node, its box distance computed when pushed)
   std::array<std::pair<int, double>, kStackSize> stack;
   int top = 0;
-  stack[size_t(top++)] = {0, box_bound(p, nodes_[0].lo, nodes_[0].hi)};
+  stack[size_t(top++)] = {0, box_bound(p, p_abs, nodes_[0].lo, nodes_[0].hi, nodes_[0].abs_max)};
   while (top > 0) {
     const auto [id, box_d2] = stack[size_t(--top)];
     // strict test keeps boxes that may hold an equally near triangle of smaller index
@@ -180,8 +184,8 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
     // visit the nearer child first (pushed last)
     const Node& l = nodes_[size_t(n.left)];
     const Node& r = nodes_[size_t(n.right)];
-    const double dl = box_bound(p, l.lo, l.hi);
-    const double dr = box_bound(p, r.lo, r.hi);
+    const double dl = box_bound(p, p_abs, l.lo, l.hi, l.abs_max);
+    const double dr = box_bound(p, p_abs, r.lo, r.hi, r.abs_max);
     HYPLAN_DEMAND(top + 2 <= kStackSize);
     if (dl <= dr) {
       stack[size_t(top++)] = {n.right, dr};
@@ -201,6 +205,7 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
 }
 
 void TriangleBvh::within(const Vec3& p, double max_distance, std::vector<TriangleHit>& out) const {
+  const double p_abs = p.cwiseAbs().maxCoeff();
   out.clear();
   if (nodes_.empty() || !(max_distance >= 0.0)) return;
   const double r2 = max_distance * max_distance;
@@ -209,7 +214,7 @@ void TriangleBvh::within(const Vec3& p, double max_distance, std::vector<Triangl
   stack[size_t(top++)] = 0;
   while (top > 0) {
     const Node& n = nodes_[size_t(stack[size_t(--top)])];
-    if (box_bound(p, n.lo, n.hi) > r2) continue;
+    if (box_bound(p, p_abs, n.lo, n.hi, n.abs_max) > r2) continue;
     if (n.left < 0) {
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
@@ -227,12 +232,16 @@ void TriangleBvh::within(const Vec3& p, double max_distance, std::vector<Triangl
 }
 
 namespace {
-// min-heap order of the best-first queue: nearer first; at equal distance nodes before hits (a
-// node may still hold an equally near triangle of smaller index), hits by triangle index
-inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const TriangleBvh::NearestQueue::Entry& b) {
+// Min-heap order of the best-first queue: nearer first; at equal distance nodes before hits (a
+// node may still hold an equally near triangle of smaller index), nodes by id, hits by triangle
+// index (looked up only on exact ties).
+inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const TriangleBvh::NearestQueue::Entry& b,
+                        const std::vector<TriangleHit>& hits) {
   if (a.d2 != b.d2) return a.d2 > b.d2;
-  if (a.kind != b.kind) return a.kind > b.kind;
-  return a.index > b.index;
+  const bool ha = a.tag < 0, hb = b.tag < 0;
+  if (ha != hb) return ha;
+  if (!ha) return a.tag > b.tag;
+  return hits[size_t(-1 - a.tag)].triangle > hits[size_t(-1 - b.tag)].triangle;
 }
 }  // namespace
 
@@ -251,26 +260,31 @@ bool TriangleBvh::excluded(const Node& n, const NearestQueue& queue) const {
 }
 
 void TriangleBvh::start_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const {
+  const double p_abs = p.cwiseAbs().maxCoeff();
   queue.heap.clear();
   queue.hits.clear();
   queue.passed_over = 0;
   if (nodes_.empty() || !(max_distance >= 0.0)) return;
-  const double d2 = box_bound(p, nodes_[0].lo, nodes_[0].hi);
-  if (d2 <= max_distance * max_distance) queue.heap.push_back({d2, 0, 0, -1});
+  const double d2 = box_bound(p, p_abs, nodes_[0].lo, nodes_[0].hi, nodes_[0].abs_max);
+  if (d2 <= max_distance * max_distance) queue.heap.push_back({d2, 0});
 }
 
 const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const {
+  const double p_abs = p.cwiseAbs().maxCoeff();
   const double r2 = max_distance * max_distance;
+  const auto after = [&queue](const NearestQueue::Entry& a, const NearestQueue::Entry& b) {
+    return queue_after(a, b, queue.hits);
+  };
   auto push = [&](const NearestQueue::Entry& e) {
     queue.heap.push_back(e);
-    std::push_heap(queue.heap.begin(), queue.heap.end(), queue_after);
+    std::push_heap(queue.heap.begin(), queue.heap.end(), after);
   };
   while (!queue.heap.empty()) {
-    std::pop_heap(queue.heap.begin(), queue.heap.end(), queue_after);
+    std::pop_heap(queue.heap.begin(), queue.heap.end(), after);
     const NearestQueue::Entry e = queue.heap.back();
     queue.heap.pop_back();
-    if (e.kind == 1) return &queue.hits[size_t(e.slot)];
-    const Node& n = nodes_[size_t(e.index)];
+    if (e.tag < 0) return &queue.hits[size_t(-1 - e.tag)];
+    const Node& n = nodes_[size_t(e.tag)];
     if (excluded(n, queue)) {
       ++queue.passed_over;
       continue;
@@ -290,19 +304,19 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
         const ClosestPoint cp = triangle_query(V_, F_, t, p);
         if (cp.squared_distance > r2) continue;
         queue.hits.push_back({t, cp.squared_distance, cp.point, cp.bary, cp.region});
-        push({cp.squared_distance, 1, t, static_cast<int>(queue.hits.size()) - 1});
+        push({cp.squared_distance, -static_cast<int>(queue.hits.size())});
       }
       continue;
     }
     for (int c : {n.left, n.right}) {
       const Node& ch = nodes_[size_t(c)];
-      const double d2 = box_bound(p, ch.lo, ch.hi);
+      const double d2 = box_bound(p, p_abs, ch.lo, ch.hi, ch.abs_max);
       if (d2 > r2) continue;
       if (excluded(ch, queue)) {
         ++queue.passed_over;
         continue;
       }
-      push({d2, 0, c, -1});
+      push({d2, c});
     }
   }
   return nullptr;

@@ -59,10 +59,8 @@ class TriangleBvh {
   /// queries do not allocate).
   struct NearestQueue {
     struct Entry {
-      double d2;   // box distance (node) or triangle distance (hit) [m²]
-      int kind;    // 0: node, 1: hit (nodes first at equal distance)
-      int index;   // node id, or triangle index for a hit
-      int slot;    // hit: its place in `hits`
+      double d2;  // box bound (node) or triangle distance (hit) [m²]
+      int tag;    // ≥ 0: node id; < 0: hit, its place in `hits` is −1 − tag
     };
     std::vector<Entry> heap;
     std::vector<TriangleHit> hits;
@@ -106,6 +104,7 @@ class TriangleBvh {
  private:
   struct Node {
     Vec3 lo, hi;
+    double abs_max = 0.0;  // max |coordinate| of the box (the traversals' rounding margin)
     // the unit normals below lie within `normal_radius` of `normal_centre` (Euclidean, in R³;
     // infinite when a triangle below has collapsed): by the triangle inequality the subtree is
     // skipped when |centre − m| + radius ≤ the chord of the exclusion angle

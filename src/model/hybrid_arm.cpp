@@ -242,10 +242,12 @@ void HybridArm::project(const SpMat& X, ArmWorkspace& ws, SpMat& Q) const {
     for (int c = 0; c < w; ++c) qc[c] += ws.J_B(b, c0 + c) * v;
   }
   for (size_t e = 0; e < mirror_src_.size(); ++e) q[mirror_dst_[e]] = q[mirror_src_[e]];
-  ws.X_BB.setZero();
-  for (size_t e = 0; e < bb_src_.size(); ++e) ws.X_BB(bb_i_[e], bb_j_[e]) += x[bb_src_[e]];
-  ws.T_B.noalias() = ws.X_BB * ws.J_B;
-  ws.Q_BB.noalias() = ws.J_B.transpose() * ws.T_B;
+  // Q_BB = J_Bᵀ X_BB J_B from X_BB's entries (it is sparse: a layer's nodes couple to their ring
+  // neighbours only), transposed so each entry is one contiguous (k+6)-axpy: T_Bᵀ = J_Bᵀ X_BBᵀ
+  ws.J_Bt = ws.J_B.transpose();
+  ws.T_Bt.setZero(r, ws.J_B.rows());
+  for (size_t e = 0; e < bb_src_.size(); ++e) ws.T_Bt.col(bb_i_[e]) += x[bb_src_[e]] * ws.J_Bt.col(bb_j_[e]);
+  ws.Q_BB.noalias() = ws.J_Bt * ws.T_Bt.transpose();
   for (int b = 0; b < r; ++b)
     for (int a = 0; a < r; ++a) q[tl_slots_[a + r * b]] += ws.Q_BB(a, b);
 }
@@ -278,8 +280,8 @@ ArmWorkspace HybridArm::make_workspace() const {
   ws.J = j_pattern_;
   const int nb = 3 * static_cast<int>(first_.size() + last_.size()), r = k_ + 6;
   ws.J_B = MatX::Zero(nb, r);
-  ws.X_BB = MatX::Zero(nb, nb);
-  ws.T_B = MatX::Zero(nb, r);
+  ws.J_Bt = MatX::Zero(r, nb);
+  ws.T_Bt = MatX::Zero(r, nb);
   ws.Q_BB = MatX::Zero(r, r);
   ws.A = q_pattern_;
   ws.K_q = q_pattern_;

@@ -101,7 +101,7 @@ struct ArmWorkspace {
   VecX b;            ///< b_q
   SpMat K_q;         ///< Jᵀ K⁺ J (fixed pattern, the same as A and M_q)
   SpMat M_q;         ///< total projected mass
-  MatX X_BB, T_B, Q_BB;  ///< dense layer-layer block of a node-space matrix and its projection
+  MatX J_Bt, T_Bt, Q_BB;  ///< J_Bᵀ, (X_BB J_B)ᵀ and J_Bᵀ X_BB J_B of a node-space matrix (scratch)
   VecX u, tau, y_x, z_x;  ///< velocity, generalized force, node-space scratch
   MatX J6, Jv, Jw, IJw;  ///< link point Jacobian scratch (6×k, 3×k, 3×k, 3×k)
   MatX M_robot;      ///< k×k joint-space mass of the links
@@ -199,7 +199,7 @@ class HybridArm {
   std::vector<int> j_slots_;     // J_B(b, c) → value index in J, (k+6) per row of J_B (−1: none)
   std::vector<int> nn_src_, nn_dst_;          // free-free entries of X → slot
   std::vector<int> bn_src_, bn_row_, bn_dst_;  // (B row, free column): first slot of the column run
-  std::vector<int> bb_src_, bb_i_, bb_j_;     // (B, B) entries → X_BB
+  std::vector<int> bb_src_, bb_i_, bb_j_;     // (B, B) entries of X: value, B row, B column
   std::vector<int> tl_slots_;                 // (k+6)² column-major slots of the rigid block
   std::vector<int> mirror_src_, mirror_dst_;  // Q(n, rp) = Q(rp, n)
 };

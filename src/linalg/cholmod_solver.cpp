@@ -284,6 +284,7 @@ struct CholmodSolver::Impl {
   MatX C;
   MatX B_full;  // inverse_gram_rows with CHOLMOD's kernel
   VecX g_tmp;   // gram_rhs_* scratch
+  std::vector<int> prows;  // inverse_gram_rows: the given rows in the factor's order
 };
 
 CholmodSolver::CholmodSolver() : impl_(std::make_unique<Impl>()) {}
@@ -412,9 +413,11 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
   m.factorized = false;
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
-  for (Eigen::Index k = 0; k < A.nonZeros(); ++k)
-    if (!std::isfinite(A.valuePtr()[k]))
-      return {NumericStatus::not_finite, "matrix entry " + std::to_string(k) + " is not finite"};
+  // one vectorized pass; the loop that names the entry only when there is one
+  if (!Eigen::Map<const VecX>(A.valuePtr(), A.nonZeros()).allFinite())
+    for (Eigen::Index k = 0; k < A.nonZeros(); ++k)
+      if (!std::isfinite(A.valuePtr()[k]))
+        return {NumericStatus::not_finite, "matrix entry " + std::to_string(k) + " is not finite"};
   // a pivot that is not a positive number, at elimination step k (row/column perm[k] of A)
   auto not_spd = [&m](size_t k) -> StatusReport {
     return {NumericStatus::not_spd, "matrix is not positive definite: non-positive pivot at row/column " +
@@ -601,12 +604,17 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
     inverse_gram(m.B_full, G);
     return;
   }
-  // P B straight from the non-zero rows, then as inverse_gram
+  // P B straight from the non-zero rows into the rows their forward substitution reaches (found
+  // from the elimination tree, not by scanning), then as inverse_gram
+  m.prows.resize(rows.size());
+  for (size_t i = 0; i < rows.size(); ++i) m.prows[i] = m.pinv[rows[i]];
+  m.sn.reach(m.prows.data(), static_cast<int>(m.prows.size()), m.reached);
   const Impl::SolveSet set = m.solve_set(nc);
   MatX& Y = *set.Bp;
-  Y.setZero(n, nc);
-  for (size_t i = 0; i < rows.size(); ++i) Y.row(m.pinv[rows[i]]) += Bs.row(static_cast<Eigen::Index>(i));
-  m.sn.forward_in_place(Y, m.reached);
+  Y.resize(n, nc);
+  for (int r : m.reached) Y.row(r).setZero();
+  for (size_t i = 0; i < rows.size(); ++i) Y.row(m.prows[i]) += Bs.row(static_cast<Eigen::Index>(i));
+  m.sn.forward_reached(Y);
   const int nr = static_cast<int>(m.reached.size());
   m.C.resize(n, nc);
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);

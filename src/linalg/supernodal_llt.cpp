@@ -390,6 +390,7 @@ void SupernodalLlt::build(int n, int nsuper, const int* super, const int* pi, co
   map_dst_.clear();
   work_.assign(static_cast<size_t>(work), 0.0);
   active_.assign(n, 0);
+  reached_.assign(static_cast<size_t>(nsuper), 0);
 }
 
 bool SupernodalLlt::simd_available() { return cpu_has_avx2_fma(); }
@@ -522,6 +523,30 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
     }
     lower_solve(Lt.topRows(nc), X1, true, simd_);
   }
+}
+
+void SupernodalLlt::reach(const int* nonzero_rows, int count, std::vector<int>& rows) {
+  std::fill(reached_.begin(), reached_.end(), 0);
+  for (int i = 0; i < count; ++i) {
+    HYPLAN_DEMAND(nonzero_rows[i] >= 0 && nonzero_rows[i] < n_);
+    reached_[static_cast<size_t>(supermap_[nonzero_rows[i]])] = 1;
+  }
+  // the reach of a column of L is its path to the root; a supernode's parent holds the first row
+  // below its diagonal block, and parents come later in the order
+  rows.clear();
+  for (int t = 0; t < nsuper_; ++t) {
+    if (!reached_[static_cast<size_t>(t)]) continue;
+    const int nc = super_[t + 1] - super_[t];
+    if (pi_[t] + nc < pi_[t + 1]) reached_[static_cast<size_t>(supermap_[s_[pi_[t] + nc]])] = 1;
+    for (int k = super_[t]; k < super_[t + 1]; ++k) rows.push_back(k);
+  }
+}
+
+void SupernodalLlt::forward_reached(Ref<MatX> X) {
+  HYPLAN_DEMAND(X.rows() == n_);
+  if (X.cols() == 0) return;
+  for (int t = 0; t < nsuper_; ++t)
+    if (reached_[static_cast<size_t>(t)]) forward_supernode(t, X);
 }
 
 void SupernodalLlt::forward_in_place(Ref<MatX> X, std::vector<int>& rows) {

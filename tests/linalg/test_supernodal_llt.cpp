@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <numeric>
+#include <limits>
 #include <random>
 
 #include "hyplan/core/check.hpp"
@@ -138,6 +139,18 @@ TEST(SupernodalLlt, FactorEqualsCholmodsSupernodalFactor) {
           EXPECT_EQ(Y.row(r).cwiseAbs().maxCoeff(), 0.0);
         }
       }
+      // the structural form: reach() from the non-zero rows (unordered, repeated) gives the same
+      // rows, and forward_reached() the same L⁻¹B while rows outside them hold garbage (NaN)
+      std::vector<int> nz, reached2;
+      for (int r = n - 1; r >= n - 12; r -= 5) nz.push_back(r);  // Bs's rows, descending
+      nz.push_back(nz.front());
+      sn.reach(nz.data(), static_cast<int>(nz.size()), reached2);
+      EXPECT_EQ(reached2, reached) << "trial " << trial;
+      MatX Y2 = MatX::Constant(n, 3, std::numeric_limits<double>::quiet_NaN());
+      for (int r : reached2) Y2.row(r) = Bs.row(r);
+      sn.forward_reached(Y2);
+      for (int r : reached2)
+        EXPECT_LT((Y2.row(r) - Yd.row(r)).cwiseAbs().maxCoeff(), 1e-11 * Yd.cwiseAbs().maxCoeff()) << "trial " << trial;
     }
     cholmod_free_factor(&L, &c);
   }

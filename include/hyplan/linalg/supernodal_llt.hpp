@@ -56,6 +56,13 @@ class SupernodalLlt {
   /// skipped; returns, in `rows`, the rows of X that can be nonzero afterwards (ascending) — the
   /// others are zero.
   void forward_in_place(Ref<MatX> X, std::vector<int>& rows);
+  /// The structural form of forward_in_place for right-hand sides given by their non-zero rows:
+  /// reach() takes those rows (any order, repeats allowed) and returns in `rows` (ascending) the
+  /// rows of L⁻¹ B that can be non-zero — the columns of the supernodes on their elimination-tree
+  /// paths to the root; forward_reached(X) then computes X := L⁻¹ X over those supernodes only,
+  /// reading and writing no other rows of X (the caller initializes just `rows`).
+  void reach(const int* nonzero_rows, int count, std::vector<int>& rows);
+  void forward_reached(Ref<MatX> X);
 
   /// Whether this processor has AVX2 and FMA: the update products then run in hand-written AVX2
   /// kernels (on by default; the rest of the build targets baseline x86-64). Results differ from
@@ -93,6 +100,7 @@ class SupernodalLlt {
   std::vector<long> map_ptr_, map_src_, map_dst_;
   std::vector<double> work_;  // products (factorize) and gathered rows (solves)
   std::vector<char> active_;
+  std::vector<char> reached_;  // per supernode, set by reach()
 };
 
 }  // namespace hyplan

@@ -250,8 +250,7 @@ inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const Triangl
 // rounding of these sums, far below any angle that matters) keeps the test on the safe side.
 bool TriangleBvh::excluded(const Node& n, const NearestQueue& queue) const {
   if (queue.exclude.empty() || !(n.normal_radius < 2.0)) return false;
-  const double chord = std::sqrt(std::max(0.0, 2.0 - 2.0 * queue.exclude_cos));
-  const double room = chord - n.normal_radius - 1e-9;
+  const double room = queue.chord - n.normal_radius - 1e-9;
   if (room <= 0.0) return false;
   const Vec3 c = queue.normal_sign * n.normal_centre;
   for (const Vec3& m : queue.exclude)  // the chord test needs |m| = 1: others act per triangle only
@@ -263,7 +262,9 @@ void TriangleBvh::start_nearest(const Vec3& p, double max_distance, NearestQueue
   const double p_abs = p.cwiseAbs().maxCoeff();
   queue.heap.clear();
   queue.hits.clear();
+  queue.run_end.clear();
   queue.passed_over = 0;
+  queue.chord = std::sqrt(std::max(0.0, 2.0 - 2.0 * queue.exclude_cos));
   if (nodes_.empty() || !(max_distance >= 0.0)) return;
   const double d2 = box_bound(p, p_abs, nodes_[0].lo, nodes_[0].hi, nodes_[0].abs_max);
   if (d2 <= max_distance * max_distance) queue.heap.push_back({d2, 0});
@@ -283,13 +284,19 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
     std::pop_heap(queue.heap.begin(), queue.heap.end(), after);
     const NearestQueue::Entry e = queue.heap.back();
     queue.heap.pop_back();
-    if (e.tag < 0) return &queue.hits[size_t(-1 - e.tag)];
+    if (e.tag < 0) {
+      // a leaf's hits wait in the heap one at a time, nearest first: the next of its run goes in
+      const size_t slot = size_t(-1 - e.tag);
+      if (slot + 1 < size_t(queue.run_end[slot])) push({queue.hits[slot + 1].squared_distance, e.tag - 1});
+      return &queue.hits[slot];
+    }
     const Node& n = nodes_[size_t(e.tag)];
     if (excluded(n, queue)) {
       ++queue.passed_over;
       continue;
     }
     if (n.left < 0) {
+      const size_t run = queue.hits.size();
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
         if (!queue.exclude.empty()) {
@@ -304,8 +311,11 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
         const ClosestPoint cp = triangle_query(V_, F_, t, p);
         if (cp.squared_distance > r2) continue;
         queue.hits.push_back({t, cp.squared_distance, cp.point, cp.bary, cp.region});
-        push({cp.squared_distance, -static_cast<int>(queue.hits.size())});
       }
+      if (queue.hits.size() == run) continue;
+      std::sort(queue.hits.begin() + static_cast<long>(run), queue.hits.end(), TriangleHit::nearer);
+      queue.run_end.resize(queue.hits.size(), static_cast<int>(queue.hits.size()));
+      push({queue.hits[run].squared_distance, -1 - static_cast<int>(run)});
       continue;
     }
     for (int c : {n.left, n.right}) {

@@ -358,7 +358,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     ws.wall_V.resize(nv, 3);
     for (Eigen::Index v = 0; v < nv; ++v) ws.wall_V.row(v) = ws.wall_x.segment<3>(3 * v).transpose();
     if (!ws.bvh_built) {
-      ws.bvh.build(ws.wall_V, sys.wall->faces);
+      // leaves of 16 faces: the multi-side contact query opens fewer nodes (detection 0.21 → 0.17
+      // ms/frame on the default scene against leaves of 4; 8 and 32 in between or equal)
+      ws.bvh.build(ws.wall_V, sys.wall->faces, 16);
       ws.bvh_built = true;
     } else {
       ws.bvh.refit(ws.wall_V);

@@ -63,7 +63,8 @@ class TriangleBvh {
       int tag;    // ≥ 0: node id; < 0: hit, its place in `hits` is −1 − tag
     };
     std::vector<Entry> heap;
-    std::vector<TriangleHit> hits;
+    std::vector<TriangleHit> hits;  // each opened leaf's hits, sorted, as one run
+    std::vector<int> run_end;       // per hit: the end of its run in `hits`
     /// Triangles to pass over without computing their distance: those whose unit normal (face
     /// normal × normal_sign) has a dot product ≥ exclude_cos with one of these unit vectors; whole
     /// subtrees whose normals all do are not opened (each node bounds its normals by a ball,
@@ -75,6 +76,7 @@ class TriangleBvh {
     double exclude_cos = 1.0;
     double normal_sign = 1.0;
     long passed_over = 0;  ///< nodes and triangles skipped by the exclusion (since start_nearest)
+    double chord = 0.0;    ///< √(2 − 2 exclude_cos), set by start_nearest
   };
   /// The triangles within max_distance of p one at a time, in within()'s order (distance, then
   /// triangle index; exactly, ties at rounding level included: boxes are ordered by a bound that

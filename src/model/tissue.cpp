@@ -140,6 +140,7 @@ void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws)
   // and the embedded organ elements (eq. 10), then f = that − K_p (p − p_rest): the elastic forces
   // and the springs' in one product with the tangent (CorotationalElements)
   rotation_part(s, ws);
+  elements_.write(ws.blocks.data(), ws.K_p.valuePtr());
   ws.f.noalias() -= ws.K_p * ws.d;
 }
 
@@ -149,10 +150,9 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   ws.f.setZero(num_dofs());
   elements_.clear(ws.blocks);
   elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.f.data());
-  double* val = ws.K_p.valuePtr();
-  elements_.write(ws.blocks.data(), val);
-  for (size_t k = 0; k < held_.size(); ++k)
-    for (int c = 0; c < 3; ++c) val[spring_slots_[3 * k + c]] += params_.spring_stiffness;
+  // the springs go into the accumulator's diagonal entries (each pattern value has its own entry)
+  const std::vector<int>& src = elements_.value_sources();
+  for (size_t k = 0; k < spring_slots_.size(); ++k) ws.blocks[static_cast<size_t>(src[spring_slots_[k]])] += params_.spring_stiffness;
 }
 
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {
@@ -163,14 +163,16 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
   const double c1 = 1 + h * alpha, c2 = h * beta + h * h;
   // One pass over the common pattern of K_p, M_p and A_p (K_p and M_p symmetric, so column j's
-  // entries K_ij give (K w)_i): A = c₁ M + c₂ K, f = f_rot − K d, and
+  // entries K_ij give (K w)_i): K_p's values from the accumulator, A = c₁ M + c₂ K, f = f_rot − K d, and
   // b = h f − hα M v − c₂ K v = h f_rot − K (h d + c₂ v) − M (hα v).
   const int n = num_dofs();
   ws.Kv.setZero(n);  // K d
   ws.Mv.setZero(n);  // K (h d + c₂ v) + M (hα v)
   const int* outer = pattern_.outerIndexPtr();
   const int* inner = pattern_.innerIndexPtr();
-  const double* kv = ws.K_p.valuePtr();
+  const int* src = elements_.value_sources().data();
+  const double* acc = ws.blocks.data();
+  double* kv = ws.K_p.valuePtr();  // written here (CorotationalElements::write fused in)
   const double* mv = M_p_.valuePtr();
   double* av = ws.A.valuePtr();
   const double* d = ws.d.data();
@@ -181,9 +183,10 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
     const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
       const int i = inner[p];
-      av[p] = c1 * mv[p] + c2 * kv[p];
-      kd[i] += kv[p] * dj;
-      y[i] += kv[p] * wj + mv[p] * uj;
+      const double k = kv[p] = acc[src[p]];
+      av[p] = c1 * mv[p] + c2 * k;
+      kd[i] += k * dj;
+      y[i] += k * wj + mv[p] * uj;
     }
   }
   ws.b = h * ws.f - ws.Mv;

@@ -62,6 +62,8 @@ class CorotationalElements {
   void evaluate(const double* d, double* acc, double* f, Mat3* R = nullptr) const;
   /// values := the accumulated tangent on the pattern (upper triangle mirrored).
   void write(const double* acc, double* values) const { blocks_.write(acc, values); }
+  /// write()'s map: per pattern value, its accumulator entry (for callers that fuse the copy).
+  const std::vector<int>& value_sources() const { return blocks_.value_sources(); }
 
   /// Use the AVX2 block kernel when the processor has one (default true).
   void use_simd(bool on) { blocks_.use_simd(on); }

@@ -46,6 +46,9 @@ class RotatedBlockAssembler {
   /// values := the accumulated matrix on the pattern (every entry, the upper triangle mirrored).
   void write(const double* acc, double* values) const;
 
+  /// Per pattern value (CSC order): the index of the accumulator entry it is copied from by write().
+  const std::vector<int>& value_sources() const { return src_; }
+
   int elements() const { return static_cast<int>(offset_.size()) - 1; }
   /// Use the AVX2 kernel when the processor has one (default true); false: the portable loop.
   void use_simd(bool on);

@@ -95,8 +95,9 @@ class Tissue {
   const SpMat& mass() const { return M_p_; }
 
  private:
-  /// d = p − p_rest, K_p (rotated blocks and springs) and f = the rotation part of the forces
-  /// (compute_forces_stiffness then subtracts K_p d).
+  /// d = p − p_rest, the accumulated K_p (rotated blocks and springs, in ws.blocks; not yet
+  /// written into ws.K_p) and f = the rotation part of the forces (compute_forces_stiffness then
+  /// writes K_p and subtracts K_p d; assemble does both in its pass).
   void rotation_part(const TissueState& s, TissueWorkspace& ws) const;
 
   TissueParams params_;

@@ -246,15 +246,17 @@ inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const Triangl
 }  // namespace
 
 // For unit n, m: n·m ≥ cos ⇔ |n − m| ≤ chord = √(2 − 2 cos). Every normal of the node is within
-// radius of its centre, so |n − m| ≤ |centre − m| + radius; a margin of 1e-9 (far above the
-// rounding of these sums, far below any angle that matters) keeps the test on the safe side.
+// radius of its centre, so |n − m| ≤ |centre − m| + radius. The margin keeps the test on the safe
+// side of the rounding: 1e-9 for the sums, and 4e-15/chord because |n − m|² = 2 − 2n·m holds only
+// to the normals' rounding (|n|² − 1 ~ 1e-16; m is accepted with |m|² − 1 ≤ 1e-14), which matters
+// for tiny angles.
 bool TriangleBvh::excluded(const Node& n, const NearestQueue& queue) const {
-  if (queue.exclude.empty() || !(n.normal_radius < 2.0)) return false;
-  const double room = queue.chord - n.normal_radius - 1e-9;
+  if (queue.exclude.empty() || !(n.normal_radius < 2.0) || !(queue.chord > 0.0)) return false;
+  const double room = queue.chord - n.normal_radius - 1e-9 - 4e-15 / queue.chord;
   if (room <= 0.0) return false;
   const Vec3 c = queue.normal_sign * n.normal_centre;
   for (const Vec3& m : queue.exclude)  // the chord test needs |m| = 1: others act per triangle only
-    if (std::abs(m.squaredNorm() - 1.0) <= 1e-12 && (c - m).squaredNorm() <= room * room) return true;
+    if (std::abs(m.squaredNorm() - 1.0) <= 1e-14 && (c - m).squaredNorm() <= room * room) return true;
   return false;
 }
 

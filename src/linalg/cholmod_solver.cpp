@@ -80,6 +80,9 @@ struct CholmodSolver::Impl {
   cholmod_dense* E1 = nullptr;
   int n = -1;
   bool factorized = false;
+  // columns of the forward solve Y = L⁻¹ P B kept by the last inverse_gram(_rows) (C, reached)
+  // for the current factor; −1: none (any factorization or analysis drops it)
+  Eigen::Index kept_cols = -1;
   std::vector<int> pattern_outer, pattern_inner;  // pattern of A as given to analyze()
   // The factor is of S = P A Pᵀ, stored here as one triangle and handed to CHOLMOD with the
   // natural ordering: cholmod_factorize then reads S in place (simplicial: the upper triangle,
@@ -135,6 +138,7 @@ struct CholmodSolver::Impl {
     cholmod_free_factor(&L, &common);
     free_workspaces();
     factorized = false;
+    kept_cols = -1;
     pattern_outer.clear();
     pattern_inner.clear();
     perm.clear();
@@ -202,6 +206,19 @@ struct CholmodSolver::Impl {
   };
   SolveSet solve_set(Eigen::Index nc) {
     return nc == 1 ? SolveSet{&X1, &Y1, &E1, &Bp1} : SolveSet{&X, &Y, &E, &Bp};
+  }
+  // The simplicial solve asks for its workspace Y as max(4, ncol) × n but leaves it labelled with
+  // the column count it last used (1 × n for one right-hand side), so the next call would free and
+  // reallocate it. Restore the label before each cholmod_solve2; the storage is the one it allocated.
+  void relabel_workspace(const SolveSet& set, Eigen::Index nc) {
+    cholmod_dense* Yw = *set.Y;
+    if (L->is_super || Yw == nullptr) return;
+    const size_t nr = std::max<size_t>(4, static_cast<size_t>(nc));
+    if (Yw->nzmax >= nr * static_cast<size_t>(n)) {
+      Yw->nrow = nr;
+      Yw->ncol = static_cast<size_t>(n);
+      Yw->d = nr;
+    }
   }
   // P B into the set's buffer
   MatX& permute(ConstRef<MatX> B, const SolveSet& ws) {
@@ -301,6 +318,7 @@ void CholmodSolver::analyze(const SpMat& A) {
   if (m.L) cholmod_free_factor(&m.L, &m.common);
   m.free_workspaces();
   m.factorized = false;
+  m.kept_cols = -1;
   SpMat Ac;
   const SpMat* Ap = &A;
   if (!A.isCompressed()) {
@@ -411,6 +429,7 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
                       "CholmodSolver::factorize: expected " << m.n << "x" << m.n << ", got "
                                                             << A.rows() << "x" << A.cols());
   m.factorized = false;
+  m.kept_cols = -1;
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
   // one vectorized pass; the loop that names the entry only when there is one
@@ -487,19 +506,8 @@ void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {
     return;
   }
   cholmod_dense b = m.permuted_rhs(B, set);
-  cholmod_dense** Yw = set.Y;
-  if (!m.L->is_super && *Yw) {
-    // The simplicial solve asks for its workspace Y as max(4, ncol) × n but leaves it labelled
-    // with the column count it last used (1 × n for one right-hand side), so the next call
-    // would free and reallocate it. Restore the label; the storage is the one it allocated.
-    const size_t nr = std::max<size_t>(4, static_cast<size_t>(nc));
-    if ((*Yw)->nzmax >= nr * static_cast<size_t>(m.n)) {
-      (*Yw)->nrow = nr;
-      (*Yw)->ncol = static_cast<size_t>(m.n);
-      (*Yw)->d = nr;
-    }
-  }
-  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, set.X, nullptr, Yw, set.E, &m.common);
+  m.relabel_workspace(set, nc);
+  cholmod_solve2(CHOLMOD_A, m.L, &b, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
   HYPLAN_DEMAND(*set.X != nullptr);
   const double* xs = static_cast<const double*>((*set.X)->x);
   const Eigen::Index ld = static_cast<Eigen::Index>((*set.X)->d);
@@ -530,7 +538,9 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
   HYPLAN_DEMAND(m.factorized);
   HYPLAN_DEMAND(B.rows() == m.n && G.rows() == B.cols() && G.cols() == B.cols());
   const int n = m.n, nc = static_cast<int>(B.cols());
+  m.kept_cols = -1;
   if (nc == 0) return;
+  m.kept_cols = nc;  // every path below keeps Y in C and reached
   if (m.own()) {
     // Y = L⁻¹ (P B) through the supernodes the right-hand sides reach, G = YᵀY over their rows
     MatX& Y = m.permute(B, m.solve_set(nc));
@@ -597,6 +607,7 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
                 G.cols() == Bs.cols());
   const int n = m.n, nc = static_cast<int>(Bs.cols());
   for (int r : rows) HYPLAN_DEMAND(r >= 0 && r < n);
+  m.kept_cols = -1;
   if (nc == 0) return;
   if (!m.own()) {  // CHOLMOD's kernel: through the dense path
     m.B_full.setZero(n, nc);
@@ -619,11 +630,13 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
   m.C.resize(n, nc);
   for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
   gram(m.C.topRows(nr), G);
+  m.kept_cols = nc;
 }
 
 void CholmodSolver::lower_solve(ConstRef<VecX> b, VecX& z) {
   Impl& m = *impl_;
   HYPLAN_DEMAND(m.factorized && b.size() == m.n);
+  HYPLAN_DEMAND(b.data() != z.data());  // the permutation is applied while copying
   z.resize(m.n);
   for (int k = 0; k < m.n; ++k) z(k) = b(m.perm[k]);
   if (m.own()) {
@@ -641,6 +654,7 @@ void CholmodSolver::lower_solve(ConstRef<VecX> b, VecX& z) {
   bd.xtype = CHOLMOD_REAL;
   bd.dtype = CHOLMOD_DOUBLE;
   HYPLAN_DEMAND(m.L->is_ll);
+  m.relabel_workspace(set, 1);
   cholmod_solve2(CHOLMOD_L, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
   HYPLAN_DEMAND(*set.X != nullptr);
   const double* xs = static_cast<const double*>((*set.X)->x);
@@ -665,6 +679,7 @@ void CholmodSolver::upper_solve(ConstRef<VecX> z, Ref<VecX> x) {
     bd.xtype = CHOLMOD_REAL;
     bd.dtype = CHOLMOD_DOUBLE;
     HYPLAN_DEMAND(m.L->is_ll);
+    m.relabel_workspace(set, 1);
     cholmod_solve2(CHOLMOD_Lt, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
     HYPLAN_DEMAND(*set.X != nullptr);
     const double* xs = static_cast<const double*>((*set.X)->x);
@@ -676,7 +691,7 @@ void CholmodSolver::upper_solve(ConstRef<VecX> z, Ref<VecX> x) {
 void CholmodSolver::gram_rhs_dot(ConstRef<VecX> z, Ref<VecX> out) {
   Impl& m = *impl_;
   const Eigen::Index nc = out.size(), nr = static_cast<Eigen::Index>(m.reached.size());
-  HYPLAN_DEMAND(z.size() == m.n && m.C.cols() >= nc && m.C.rows() >= nr);
+  HYPLAN_DEMAND(m.factorized && m.kept_cols == nc && z.size() == m.n);  // Y of this factor, B's columns
   if (m.g_tmp.size() < m.n) m.g_tmp.resize(m.n);
   auto zr = m.g_tmp.head(nr);  // z on the reached rows, then one product with the stored rows
   for (Eigen::Index a = 0; a < nr; ++a) zr(a) = z(m.reached[static_cast<size_t>(a)]);
@@ -686,7 +701,7 @@ void CholmodSolver::gram_rhs_dot(ConstRef<VecX> z, Ref<VecX> out) {
 void CholmodSolver::gram_rhs_add(ConstRef<VecX> c, double s, Ref<VecX> z) {
   Impl& m = *impl_;
   const Eigen::Index nr = static_cast<Eigen::Index>(m.reached.size());
-  HYPLAN_DEMAND(z.size() == m.n && m.C.cols() >= c.size() && m.C.rows() >= nr);
+  HYPLAN_DEMAND(m.factorized && m.kept_cols == c.size() && z.size() == m.n);
   if (m.g_tmp.size() < m.n) m.g_tmp.resize(m.n);
   auto y = m.g_tmp.head(nr);
   y.noalias() = m.C.topLeftCorner(nr, c.size()) * c;

@@ -398,7 +398,7 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   ws.tau.noalias() = ws.J.transpose() * ws.y_x;
   ws.tau.head(k_) += ws.tau_robot_g;
   ws.tau.segment<6>(k_) += ws.tau_probe;
-  // one pass over the common (symmetric) pattern of A_q, M_q, K_q: A = c₁M + c₂K and
+  // one pass over the columns of the common pattern of A_q, M_q, K_q: A = c₁M + c₂K and
   // b = hτ − (hα M + c₂ K) u
   ws.b = h * ws.tau;
   {

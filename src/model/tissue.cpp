@@ -162,8 +162,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
   const double c1 = 1 + h * alpha, c2 = h * beta + h * h;
-  // One pass over the common pattern of K_p, M_p and A_p (K_p and M_p symmetric, so column j's
-  // entries K_ij give (K w)_i): K_p's values from the accumulator, A = c₁ M + c₂ K, f = f_rot − K d, and
+  // One pass over the columns of the common pattern of K_p, M_p and A_p (column j's entries K_ij
+  // add K_ij w_j to (K w)_i): K_p's values from the accumulator, A = c₁ M + c₂ K, f = f_rot − K d, and
   // b = h f − hα M v − c₂ K v = h f_rot − K (h d + c₂ v) − M (hα v).
   const int n = num_dofs();
   ws.Kv.setZero(n);  // K d

@@ -167,3 +167,58 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<std::vector<std::string>>& info) {
       return info.param.empty() ? std::string("DefaultScene") : std::string("RefinedScene");
     });
+
+// The frame's solver calls — factorization, half solves, inverse_gram_rows and the products with
+// its kept forward solve — allocate nothing once warm, with hyplan's kernel and with CHOLMOD's
+// (simplicial factor: cholmod_solve2's workspace must keep its label between calls; found by
+// review). CHOLMOD's supernodal numeric factorization itself allocates and is not counted here.
+TEST(SolverAllocations, HalfSolvesAndKeptForwardSolveAllocateNothing) {
+  // a 7-point 6×6×6 grid Laplacian plus the identity: SPD, simplicial under CHOLMOD's rule
+  const int g = 6, n = g * g * g;
+  std::vector<Triplet> t;
+  auto id = [g](int i, int j, int k) { return i + g * (j + g * k); };
+  for (int k = 0; k < g; ++k)
+    for (int j = 0; j < g; ++j)
+      for (int i = 0; i < g; ++i) {
+        const int r = id(i, j, k);
+        t.emplace_back(r, r, 7.0);
+        const int nb[3] = {i + 1 < g ? id(i + 1, j, k) : -1, j + 1 < g ? id(i, j + 1, k) : -1,
+                           k + 1 < g ? id(i, j, k + 1) : -1};
+        for (int q : nb) {
+          if (q < 0) continue;
+          t.emplace_back(r, q, -1.0);
+          t.emplace_back(q, r, -1.0);
+        }
+      }
+  SpMat A(n, n);
+  A.setFromTriplets(t.begin(), t.end());
+  A.makeCompressed();
+  for (FactorKernel kernel : {FactorKernel::supernodal, FactorKernel::cholmod}) {
+    CholmodSolver s;
+    s.set_kernel(kernel);
+    ASSERT_TRUE(s.compute(A).ok());
+    const bool count_factorization = kernel == FactorKernel::supernodal || !s.supernodal();
+    std::vector<int> rows;
+    for (int r = n - 1; r >= 0; r -= 13) rows.push_back(r);
+    MatX Bs = MatX::Ones(static_cast<Eigen::Index>(rows.size()), 5), G(5, 5);
+    VecX b = VecX::Ones(n), z, x(n), out(5), c = VecX::Ones(5);
+    auto frame = [&] {
+      if (count_factorization) {
+        EXPECT_TRUE(s.factorize(A).ok());
+      }
+      s.lower_solve(b, z);
+      s.inverse_gram_rows(rows, Bs, G);
+      s.gram_rhs_dot(z, out);
+      s.gram_rhs_add(c, 0.5, z);
+      s.upper_solve(z, x);
+      s.solve(b, x);
+    };
+    frame();
+    frame();
+    const long before = g_allocs.load();
+    g_counting = true;
+    frame();
+    g_counting = false;
+    EXPECT_EQ(g_allocs.load() - before, 0) << s.kernel_name() << (s.supernodal() ? " supernodal" : " simplicial");
+  }
+}

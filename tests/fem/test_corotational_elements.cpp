@@ -118,22 +118,24 @@ TEST_P(CorotationalElementsKernel, BodyHexesMatchTheDirectFormula) {
 
 TEST_P(CorotationalElementsKernel, RestIsExactlyZeroAndRigidMotionsGiveNoForce) {
   std::mt19937 g(11);
-  const FemModel m = distorted_body(RotationMethod::polar, g);
-  const SpMat P = body_pattern(m);
-  CorotationalElements ce(P);
-  ce.use_simd(GetParam());
-  ce.add_hexes(m);
-  const HexAssembler assembler(m.mesh.hexes, all_dofs(m.num_nodes()), m.num_dofs());
-  const Result rest = evaluate(ce, P, VecX::Zero(m.num_dofs()));
-  EXPECT_EQ(rest.f.lpNorm<Eigen::Infinity>(), 0.0);  // R = I exactly, d = 0
-  EXPECT_LT(rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15);
-  const Mat3 Q = random_rotation(g);
-  const Vec3 t(0.3, -0.1, 0.2);
-  MatX3 x = m.mesh.nodes;
-  for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = (Q * m.mesh.nodes.row(i).transpose() + t).transpose();
-  const Result rigid = evaluate(ce, P, flatten_rows3(x) - flatten_rows3(m.mesh.nodes));
-  // |K| ~ E h = 2e4 · 0.02 = 400 N/m, |x| ~ 0.5 m: rounding of a few 1e-13 N
-  EXPECT_LT(rigid.f.lpNorm<Eigen::Infinity>(), 1e-10);
+  for (RotationMethod method : {RotationMethod::polar, RotationMethod::large}) {
+    const FemModel m = distorted_body(method, g);
+    const SpMat P = body_pattern(m);
+    CorotationalElements ce(P);
+    ce.use_simd(GetParam());
+    ce.add_hexes(m);
+    const HexAssembler assembler(m.mesh.hexes, all_dofs(m.num_nodes()), m.num_dofs());
+    const Result rest = evaluate(ce, P, VecX::Zero(m.num_dofs()));
+    EXPECT_EQ(rest.f.lpNorm<Eigen::Infinity>(), 0.0) << to_string(method);  // R = I exactly, d = 0
+    EXPECT_LT(rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15) << to_string(method);
+    const Mat3 Q = random_rotation(g);
+    const Vec3 t(0.3, -0.1, 0.2);
+    MatX3 x = m.mesh.nodes;
+    for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = (Q * m.mesh.nodes.row(i).transpose() + t).transpose();
+    const Result rigid = evaluate(ce, P, flatten_rows3(x) - flatten_rows3(m.mesh.nodes));
+    // |K| ~ E h = 2e4 · 0.02 = 400 N/m, |x| ~ 0.5 m: rounding of a few 1e-13 N
+    EXPECT_LT(rigid.f.lpNorm<Eigen::Infinity>(), 1e-10) << to_string(method);
+  }
 }
 
 TEST_P(CorotationalElementsKernel, EmbeddedElementsMatchTheProjectedDirectFormula) {

@@ -218,6 +218,34 @@ TEST_P(CholmodSolverKernels, HalfSolvesAndKeptForwardSolveMatchDense) {
   }
 }
 
+// The kept forward solve belongs to one factor and one B: using it after a refactorization, or
+// with another column count, is a programming error that stops the program instead of returning
+// numbers of the old factor (found by review: it silently did).
+TEST_P(CholmodSolverKernels, KeptForwardSolveIsDroppedByAFactorization) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  std::mt19937 g(23);
+  const SpMat A = grid_stencil(6, g, 1);
+  const int N = static_cast<int>(A.rows());
+  CholmodSolver s = make();
+  ASSERT_TRUE(s.compute(A).ok());
+  const std::vector<int> rows{N - 1, N / 2, 3};
+  const MatX Bs = MatX::Random(3, 4);
+  MatX G(4, 4);
+  s.inverse_gram_rows(rows, Bs, G);
+  VecX z, out(4), wrong(3);
+  s.lower_solve(VecX::Random(N), z);
+  s.gram_rhs_dot(z, out);  // fine
+  EXPECT_DEATH(s.gram_rhs_dot(z, wrong), "");
+  ASSERT_TRUE(s.factorize(A).ok());
+  EXPECT_DEATH(s.gram_rhs_dot(z, out), "");
+  EXPECT_DEATH(s.gram_rhs_add(out, 1.0, z), "");
+  s.inverse_gram_rows(rows, Bs, G);  // kept again
+  s.gram_rhs_dot(z, out);
+  MatX G0(0, 0);
+  s.inverse_gram(MatX(N, 0), G0);  // no columns: nothing kept
+  EXPECT_DEATH(s.gram_rhs_dot(z, out), "");
+}
+
 // Rows given to set_eliminate_last() come last in the ordering, and the solves and inverse_gram
 // are unchanged (to rounding) by the constraint.
 TEST_P(CholmodSolverKernels, EliminateLastOrdersTheGivenRowsLast) {

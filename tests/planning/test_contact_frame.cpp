@@ -84,6 +84,52 @@ TEST(ContactFrame, ComplianceEqualsDenseSchurComplement) {
               (ws.W - Wd).norm() / Wd.norm());
 }
 
+// The frame's free-motion violations δ⁰ and its velocity changes Δu, Δv — computed from half solves
+// and the compliance's kept forward solve (CholmodSolver::lower_solve, gram_rhs_*, upper_solve) —
+// against dense solves of the same A, b, H and λ: δ⁰ = δ_begin + h H (u + A⁻¹b), Δu = A⁻¹(b + h Hᵀλ).
+// Both factor kernels; with and without effector rows (the arm side then takes the columns path,
+// the tissue side the rows path).
+TEST(ContactFrame, FreeAndCorrectiveMotionEqualDenseSolvesOnBothKernels) {
+  for (FactorKernel kernel : {FactorKernel::supernodal, FactorKernel::cholmod}) {
+    for (bool with_task : {false, true}) {
+      auto st = make_setup(4, 9);
+      CoupledState s = initial_coupled_state(st->sys);
+      s.arm.p_WP.z() -= 0.0025;  // in the alarm zone
+      FrameWorkspace ws = make_frame_workspace(st->sys);
+      ws.arm.chol.set_kernel(kernel);
+      ws.tissue.chol.set_kernel(kernel);
+      FrameSettings set;
+      set.q_target = s.arm.q_r;
+      EffectorTask task;
+      if (with_task) {
+        task.kind = EffectorTask::Kind::tip_pose;
+        task.X_W_goal = st->arm->X_W_tip(s.arm) * SE3(Eigen::Translation3d(0.01, 0, 0));
+      }
+      const CoupledState s0 = s;
+      VecX u0(st->arm->num_dofs());
+      s0.arm.velocity(u0);
+      const FrameReport r = step_frame(st->sys, s, set, task, ws);
+      ASSERT_TRUE(r.status.ok()) << r.status.cause;
+      ASSERT_GT(r.num_contacts, 0);
+      const int nq = st->arm->num_dofs(), np = st->tissue->num_dofs();
+      const Eigen::LLT<MatX> Aq{MatX(ws.arm.A)}, Ap{MatX(ws.tissue.A)};
+      const MatX Hq = ws.rows_q.dense(nq), Hp = ws.rows_p.dense(np);
+      const double h = set.h;
+      const VecX d0 = ws.delta_begin + h * (Hq * (u0 + Aq.solve(ws.arm.b)) + Hp * (s0.tissue.v + Ap.solve(ws.tissue.b)));
+      const int nl = r.num_actuators + r.num_contacts;
+      VecX lambda(nl);
+      lambda << s.lambda_a, s.lambda_c;
+      const VecX du = Aq.solve(ws.arm.b + h * Hq.topRows(nl).transpose() * lambda);
+      const VecX dv = Ap.solve(ws.tissue.b + h * Hp.topRows(nl).transpose() * lambda);
+      EXPECT_LT((ws.delta0 - d0).norm(), 1e-11 * d0.norm()) << ws.arm.chol.kernel_name() << " task " << with_task;
+      EXPECT_LT((ws.du - du).norm(), 1e-11 * du.norm()) << ws.arm.chol.kernel_name() << " task " << with_task;
+      EXPECT_LT((ws.dv - dv).norm(), 1e-11 * dv.norm()) << ws.arm.chol.kernel_name() << " task " << with_task;
+      EXPECT_NE(ws.cq.path, FrameWorkspace::Compliance::none);
+      EXPECT_NE(ws.cp.path, FrameWorkspace::Compliance::none);
+    }
+  }
+}
+
 TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve) {
   auto st = make_setup();
   CoupledState s = initial_coupled_state(st->sys);

@@ -21,7 +21,7 @@
 /// 8·24·3 (scatter) for the direct formula; the whole force is then
 ///     f = Σ_e R_e M̃_e sym(I − R_e) − K⁺ d        (M̃_e = Wᵀ M_e for embedded elements),
 /// one sparse product with the assembled tangent, which also carries any spring terms written into
-/// it. At rest (d = 0, R = I) both terms are exactly zero. The results equal the direct formula to
+/// it. At rest (d = 0, hence F = I and R = I for both rotation methods) both terms are exactly zero. The results equal the direct formula to
 /// rounding (the tests compare them on rotated, stretched and embedded elements).
 
 #include <vector>

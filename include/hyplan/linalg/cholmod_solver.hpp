@@ -78,12 +78,15 @@ class CholmodSolver {
   /// Bs; rows in range; a repeated row adds up), without forming B.
   void inverse_gram_rows(const std::vector<int>& rows, ConstRef<MatX> Bs, Ref<MatX> G);
   /// The two halves of a solve, for callers that combine right-hand sides in between (the frame's
-  /// free and corrective motion, DESIGN.md §2b): z = L⁻¹ P b (in the factor's row order; leading
-  /// zero rows of P b are skipped), and x = Pᵀ L⁻ᵀ z; together x = A⁻¹ b.
+  /// free and corrective motion, DESIGN.md §2b): z = L⁻¹ P b (in the factor's row order; b and z
+  /// distinct; with hyplan's kernel supernodes whose rows are zero at their turn are skipped), and
+  /// x = Pᵀ L⁻ᵀ z; together x = A⁻¹ b. Neither allocates once its buffers have their sizes.
   void lower_solve(ConstRef<VecX> b, VecX& z);
   void upper_solve(ConstRef<VecX> z, Ref<VecX> x);
-  /// With Y = L⁻¹ P B of the last inverse_gram()/inverse_gram_rows() (kept until the next one):
-  /// out = Yᵀ z (out.size() = B.cols()), and z += s · Y c, for z in the factor's row order. So
+  /// With Y = L⁻¹ P B of the last inverse_gram()/inverse_gram_rows() on the current factor (kept
+  /// until the next such call, factorization or analysis; using it after one of those, or with a
+  /// size other than B.cols(), is a programming error and aborts): out = Yᵀ z
+  /// (out.size() = B.cols()), and z += s · Y c, for z in the factor's row order. So
   /// Bᵀ A⁻¹ b = Yᵀ (L⁻¹ P b), and A⁻¹ (b + s B c) = upper_solve(lower_solve(b) + s Y c).
   void gram_rhs_dot(ConstRef<VecX> z, Ref<VecX> out);
   void gram_rhs_add(ConstRef<VecX> c, double s, Ref<VecX> z);

@@ -118,7 +118,9 @@ struct FrameReport {
   /// 0: contacts solved as δ_c ≥ 0; 1: existing penetration only held, not removed; 2: free-motion
   /// penetration held (see step_frame).
   int penetration_relaxed = 0;
-  /// t_assembly_ms includes t_factor_ms (the two numeric factorizations).
+  /// t_assembly_ms includes t_factor_ms (the two numeric factorizations). Since the free and the
+  /// corrective motion share one back substitution per side, t_free_ms times the forward halves
+  /// z = L⁻¹Pb only and t_correction_ms the back substitutions (with the integration).
   double t_assembly_ms = 0, t_factor_ms = 0, t_free_ms = 0, t_collision_ms = 0, t_w_ms = 0,
          t_solve_ms = 0, t_correction_ms = 0;
 };

@@ -266,6 +266,44 @@ void solve_right_lt_avx2(MX&& X, const MD& D) {
 }
 #endif
 
+#if HYPLAN_SUPERNODAL_AVX2
+// D := its Cholesky factor (lower triangle) for a diagonal block of at most kPanel columns:
+// right-looking, the rank-1 update of the trailing lower triangle column by column over
+// contiguous rows, so the compiler's AVX2 + FMA code does it (Eigen's unblocked factorization,
+// compiled for baseline x86-64, runs its updates as two-wide matrix-vector products). Returns −1
+// or the first column whose pivot is not a positive number.
+__attribute__((target("avx2,fma"))) Index diagonal_cholesky_avx2(double* a, Index b, Index lda) {
+  for (Index jb = 0; jb < b; jb += 4) {
+    const Index w = std::min<Index>(4, b - jb);
+    // the four columns among themselves (the earlier blocks' updates are already in)
+    for (Index j = jb; j < jb + w; ++j) {
+      double* cj = a + j * lda;
+      for (Index j2 = jb; j2 < j; ++j2) {
+        const double* c2 = a + j2 * lda;
+        const double l = c2[j];
+        for (Index i = j; i < b; ++i) cj[i] -= c2[i] * l;
+      }
+      const double djj = cj[j];
+      if (!(djj > 0.0) || !std::isfinite(djj)) return j;
+      const double d = std::sqrt(djj), inv = 1.0 / d;
+      cj[j] = d;
+      for (Index i = j + 1; i < b; ++i) cj[i] *= inv;
+    }
+    // rank-w update of the trailing lower triangle: each element read and written once
+    const double* c0 = a + jb * lda;
+    const double* c1 = w > 1 ? c0 + lda : c0;
+    const double* c2 = w > 2 ? c0 + 2 * lda : c0;
+    const double* c3 = w > 3 ? c0 + 3 * lda : c0;
+    for (Index k = jb + w; k < b; ++k) {
+      double* ck = a + k * lda;
+      const double l0 = c0[k], l1 = w > 1 ? c1[k] : 0.0, l2 = w > 2 ? c2[k] : 0.0, l3 = w > 3 ? c3[k] : 0.0;
+      for (Index i = k; i < b; ++i) ck[i] -= c0[i] * l0 + c1[i] * l1 + c2[i] * l2 + c3[i] * l3;
+    }
+  }
+  return -1;
+}
+#endif
+
 // The dense part of one supernode: P (nr × nc, nr ≥ nc) holds [A11; A21] with the descendants'
 // updates subtracted; afterwards [L11; L21] with L11 L11ᵀ = A11, L21 = A21 L11⁻ᵀ. Left-looking
 // over column panels. Returns −1 or the failing column.
@@ -275,7 +313,12 @@ Index panel_cholesky(Block& P, bool simd) {
     const Index b = std::min(kPanel, nc - k);
     sub_abt_lower(P.block(k, k, nr - k, b), P.block(k, 0, nr - k, k), P.block(k, 0, b, k), simd);
     auto D = P.block(k, k, b, b);
+#if HYPLAN_SUPERNODAL_AVX2
+    const Index info = simd ? diagonal_cholesky_avx2(D.data(), b, D.outerStride())
+                            : Eigen::internal::llt_inplace<double, Eigen::Lower>::unblocked(D);
+#else
     const Index info = Eigen::internal::llt_inplace<double, Eigen::Lower>::unblocked(D);
+#endif
     if (info >= 0) return k + info;
     // Eigen's test (pivot ≤ 0) lets a NaN pivot through (an overflowing update of a finite but
     // indefinite matrix): a pivot that is not a positive number fails here

@@ -203,13 +203,17 @@ void solve_left_lower_avx2(const ML& L, MX&& X) {
     const Index h = std::min<Index>(8, b - rb);
     // X[rb:rb+h, :] −= L[rb:rb+h, 0:rb] X[0:rb, :]   (B'(p, j) = X(p, j))
     if (rb > 0) sub_avx2(h, n, rb, l + rb, ldl, x, 1, ldx, x + rb, ldx, false);
-    for (Index r = rb; r < rb + h; ++r) {
-      for (Index r2 = rb; r2 < r; ++r2) {
-        const double v = l[r + r2 * ldl];
-        for (Index j = 0; j < n; ++j) x[r + j * ldx] -= v * x[r2 + j * ldx];
+    // the block's own triangle column by column of X (each an h-row substitution on contiguous
+    // values), with the pivots' inverses formed once
+    double inv[8];
+    for (Index r = 0; r < h; ++r) inv[r] = 1.0 / l[rb + r + (rb + r) * ldl];
+    for (Index j = 0; j < n; ++j) {
+      double* xj = x + rb + j * ldx;
+      for (Index r = 0; r < h; ++r) {
+        double v = xj[r];
+        for (Index r2 = 0; r2 < r; ++r2) v -= l[rb + r + (rb + r2) * ldl] * xj[r2];
+        xj[r] = v * inv[r];
       }
-      const double inv = 1.0 / l[r + r * ldl];
-      for (Index j = 0; j < n; ++j) x[r + j * ldx] *= inv;
     }
   }
 }
@@ -242,9 +246,9 @@ void lower_solve(const ML& L, MX&& X, bool transposed, bool simd) {
 
 #if HYPLAN_SUPERNODAL_AVX2
 // X := X D⁻ᵀ for a lower-triangular D (b × b): left-looking over blocks of four columns, the
-// products by the AVX2 tile kernel, each block's own triangle by column operations over the rows.
+// products by the AVX2 tile kernel, each block's own triangle row by row (compiled for AVX2 + FMA).
 template <class MX, class MD>
-void solve_right_lt_avx2(MX&& X, const MD& D) {
+__attribute__((target("avx2,fma"))) void solve_right_lt_avx2(MX&& X, const MD& D) {
   const Index m = X.rows(), b = D.rows(), ldx = X.outerStride(), ldd = D.outerStride();
   double* x = X.data();
   const double* d = D.data();
@@ -252,6 +256,24 @@ void solve_right_lt_avx2(MX&& X, const MD& D) {
     const Index w = std::min<Index>(4, b - jb);
     // X[:, jb:jb+w] −= X[:, 0:jb] D[jb:jb+w, 0:jb]ᵀ   (B'(p, j) = D(jb + j, p))
     if (jb > 0) sub_avx2(m, w, jb, x, ldx, d + jb, ldd, 1, x + jb * ldx, ldx, false);
+    if (w == 4) {
+      // the block's own triangle row by row in one pass over the rows (vectorized across rows)
+      double* x0 = x + jb * ldx;
+      double* x1 = x0 + ldx;
+      double* x2 = x1 + ldx;
+      double* x3 = x2 + ldx;
+      const double* dj = d + jb + jb * ldd;  // D(jb + r, jb + c) = dj[r + c·ldd]
+      const double i0 = 1.0 / dj[0], i1 = 1.0 / dj[1 + ldd], i2 = 1.0 / dj[2 + 2 * ldd], i3 = 1.0 / dj[3 + 3 * ldd];
+      const double l10 = dj[1], l20 = dj[2], l30 = dj[3], l21 = dj[2 + ldd], l31 = dj[3 + ldd], l32 = dj[3 + 2 * ldd];
+      for (Index i = 0; i < m; ++i) {
+        const double y0 = x0[i] * i0;
+        const double y1 = (x1[i] - l10 * y0) * i1;
+        const double y2 = (x2[i] - l20 * y0 - l21 * y1) * i2;
+        const double y3 = (x3[i] - l30 * y0 - l31 * y1 - l32 * y2) * i3;
+        x0[i] = y0, x1[i] = y1, x2[i] = y2, x3[i] = y3;
+      }
+      continue;
+    }
     for (Index c = jb; c < jb + w; ++c) {
       double* xc = x + c * ldx;
       for (Index c2 = jb; c2 < c; ++c2) {

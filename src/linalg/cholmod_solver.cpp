@@ -220,6 +220,25 @@ struct CholmodSolver::Impl {
       Yw->d = nr;
     }
   }
+  // v := L⁻¹ v (sys CHOLMOD_L) or L⁻ᵀ v (CHOLMOD_Lt) for n values in the factor's order, by
+  // CHOLMOD on its LLᵀ factor with the single-column workspaces
+  void triangular_solve(int sys, double* v) {
+    const SolveSet set = solve_set(1);
+    cholmod_dense bd{};
+    bd.nrow = static_cast<size_t>(n);
+    bd.ncol = 1;
+    bd.nzmax = bd.nrow;
+    bd.d = bd.nrow;
+    bd.x = v;
+    bd.xtype = CHOLMOD_REAL;
+    bd.dtype = CHOLMOD_DOUBLE;
+    HYPLAN_DEMAND(L->is_ll);
+    relabel_workspace(set, 1);
+    cholmod_solve2(sys, L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &common);
+    HYPLAN_DEMAND(*set.X != nullptr);
+    const double* xs = static_cast<const double*>((*set.X)->x);
+    std::copy(xs, xs + n, v);
+  }
   // P B into the set's buffer
   MatX& permute(ConstRef<MatX> B, const SolveSet& ws) {
     MatX& Bp = *ws.Bp;
@@ -644,21 +663,7 @@ void CholmodSolver::lower_solve(ConstRef<VecX> b, VecX& z) {
     m.sn.lower_solve_in_place(Z);
     return;
   }
-  const Impl::SolveSet set = m.solve_set(1);
-  cholmod_dense bd{};
-  bd.nrow = static_cast<size_t>(m.n);
-  bd.ncol = 1;
-  bd.nzmax = bd.nrow;
-  bd.d = bd.nrow;
-  bd.x = z.data();
-  bd.xtype = CHOLMOD_REAL;
-  bd.dtype = CHOLMOD_DOUBLE;
-  HYPLAN_DEMAND(m.L->is_ll);
-  m.relabel_workspace(set, 1);
-  cholmod_solve2(CHOLMOD_L, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
-  HYPLAN_DEMAND(*set.X != nullptr);
-  const double* xs = static_cast<const double*>((*set.X)->x);
-  for (int k = 0; k < m.n; ++k) z(k) = xs[k];
+  m.triangular_solve(CHOLMOD_L, z.data());
 }
 
 void CholmodSolver::upper_solve(ConstRef<VecX> z, Ref<VecX> x) {
@@ -669,21 +674,7 @@ void CholmodSolver::upper_solve(ConstRef<VecX> z, Ref<VecX> x) {
   if (m.own()) {
     m.sn.upper_solve_in_place(w);
   } else {
-    const Impl::SolveSet set = m.solve_set(1);
-    cholmod_dense bd{};
-    bd.nrow = static_cast<size_t>(m.n);
-    bd.ncol = 1;
-    bd.nzmax = bd.nrow;
-    bd.d = bd.nrow;
-    bd.x = w.data();
-    bd.xtype = CHOLMOD_REAL;
-    bd.dtype = CHOLMOD_DOUBLE;
-    HYPLAN_DEMAND(m.L->is_ll);
-    m.relabel_workspace(set, 1);
-    cholmod_solve2(CHOLMOD_Lt, m.L, &bd, nullptr, set.X, nullptr, set.Y, set.E, &m.common);
-    HYPLAN_DEMAND(*set.X != nullptr);
-    const double* xs = static_cast<const double*>((*set.X)->x);
-    for (int k = 0; k < m.n; ++k) w(k, 0) = xs[k];
+    m.triangular_solve(CHOLMOD_Lt, w.data());
   }
   for (int k = 0; k < m.n; ++k) x(m.perm[k]) = w(k, 0);
 }

@@ -17,13 +17,13 @@
 using namespace hyplan;
 
 namespace {
-Mat3 random_rotation(std::mt19937& g) {
+Mat3 ce_random_rotation(std::mt19937& g) {
   std::normal_distribution<double> n(0.0, 1.0);
   return Quat(n(g), n(g), n(g), n(g)).normalized().toRotationMatrix();
 }
 
 // a 3×2×2 box with every node moved by up to 15 % of the spacing: no two elements alike
-FemModel distorted_body(RotationMethod method, std::mt19937& g) {
+FemModel ce_distorted_body(RotationMethod method, std::mt19937& g) {
   HexMesh mesh = make_box_mesh(Vec3(0.1, -0.2, 0.3), Vec3(0.16, -0.16, 0.34), 3, 2, 2);
   std::uniform_real_distribution<double> u(-0.003, 0.003);
   for (Eigen::Index i = 0; i < mesh.nodes.rows(); ++i)
@@ -34,7 +34,7 @@ FemModel distorted_body(RotationMethod method, std::mt19937& g) {
 }
 
 // the full pattern of the body's hexes (both triangles)
-SpMat body_pattern(const FemModel& m) {
+SpMat ce_body_pattern(const FemModel& m) {
   std::vector<Triplet> t;
   for (int e = 0; e < m.mesh.num_hexes(); ++e)
     for (int a = 0; a < 8; ++a)
@@ -48,11 +48,11 @@ SpMat body_pattern(const FemModel& m) {
 }
 
 // a deformed state: a large rigid rotation and translation on top of a random ~5 % strain field
-MatX3 deformed(const MatX3& X, std::mt19937& g) {
+MatX3 ce_deformed(const MatX3& X, std::mt19937& g) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Mat3 S = Mat3::Identity();
   for (int k = 0; k < 9; ++k) S.data()[k] += 0.05 * u(g);
-  const Mat3 Q = random_rotation(g);
+  const Mat3 Q = ce_random_rotation(g);
   const Vec3 t(0.2 * u(g), 0.2 * u(g), 0.2 * u(g));
   MatX3 x(X.rows(), 3);
   for (Eigen::Index i = 0; i < X.rows(); ++i) {
@@ -63,14 +63,14 @@ MatX3 deformed(const MatX3& X, std::mt19937& g) {
   return x;
 }
 
-struct Result {
+struct CeResult {
   VecX f;
   MatX K;
   std::vector<Mat3> R;
 };
 
-Result evaluate(const CorotationalElements& ce, const SpMat& pattern, const VecX& d) {
-  Result r;
+CeResult evaluate_elements(const CorotationalElements& ce, const SpMat& pattern, const VecX& d) {
+  CeResult r;
   std::vector<double> acc;
   ce.clear(acc);
   r.f = VecX::Zero(d.size());
@@ -83,7 +83,7 @@ Result evaluate(const CorotationalElements& ce, const SpMat& pattern, const VecX
   return r;
 }
 
-double rel(const MatX& a, const MatX& b) { return (a - b).norm() / std::max(b.norm(), 1e-300); }
+double ce_rel(const MatX& a, const MatX& b) { return (a - b).norm() / std::max(b.norm(), 1e-300); }
 }  // namespace
 
 class CorotationalElementsKernel : public ::testing::TestWithParam<bool> {};
@@ -91,8 +91,8 @@ class CorotationalElementsKernel : public ::testing::TestWithParam<bool> {};
 TEST_P(CorotationalElementsKernel, BodyHexesMatchTheDirectFormula) {
   std::mt19937 g(7);
   for (RotationMethod method : {RotationMethod::polar, RotationMethod::large}) {
-    const FemModel m = distorted_body(method, g);
-    const SpMat P = body_pattern(m);
+    const FemModel m = ce_distorted_body(method, g);
+    const SpMat P = ce_body_pattern(m);
     CorotationalElements ce(P);
     ce.use_simd(GetParam());
     ASSERT_EQ(ce.add_hexes(m), 0);
@@ -100,17 +100,17 @@ TEST_P(CorotationalElementsKernel, BodyHexesMatchTheDirectFormula) {
     const HexAssembler assembler(m.mesh.hexes, all_dofs(m.num_nodes()), m.num_dofs());
     const VecX X = flatten_rows3(m.mesh.nodes);
     for (int trial = 0; trial < 4; ++trial) {
-      const MatX3 x = deformed(m.mesh.nodes, g);
+      const MatX3 x = ce_deformed(m.mesh.nodes, g);
       FemForces direct;
       compute_elastic_forces(m, x, direct);
       SpMat Kd = assembler.pattern();
       assemble_stiffness_mass(m, direct.R, assembler, 1.0, 0.0, Kd);
-      const Result r = evaluate(ce, P, flatten_rows3(x) - X);
+      const CeResult r = evaluate_elements(ce, P, flatten_rows3(x) - X);
       for (int e = 0; e < m.mesh.num_hexes(); ++e)
         EXPECT_LT((r.R[e] - direct.R[e]).norm(), 1e-12) << to_string(method) << " element " << e;
       // forces of order |K| · 5 % strain; agreement to rounding of |K| |x|
-      EXPECT_LT(rel(r.f, direct.f), 1e-11) << to_string(method) << " trial " << trial;
-      EXPECT_LT(rel(r.K, MatX(Kd)), 1e-13) << to_string(method);
+      EXPECT_LT(ce_rel(r.f, direct.f), 1e-11) << to_string(method) << " trial " << trial;
+      EXPECT_LT(ce_rel(r.K, MatX(Kd)), 1e-13) << to_string(method);
       EXPECT_EQ((r.K - r.K.transpose()).norm(), 0.0);
     }
   }
@@ -119,20 +119,20 @@ TEST_P(CorotationalElementsKernel, BodyHexesMatchTheDirectFormula) {
 TEST_P(CorotationalElementsKernel, RestIsExactlyZeroAndRigidMotionsGiveNoForce) {
   std::mt19937 g(11);
   for (RotationMethod method : {RotationMethod::polar, RotationMethod::large}) {
-    const FemModel m = distorted_body(method, g);
-    const SpMat P = body_pattern(m);
+    const FemModel m = ce_distorted_body(method, g);
+    const SpMat P = ce_body_pattern(m);
     CorotationalElements ce(P);
     ce.use_simd(GetParam());
     ce.add_hexes(m);
     const HexAssembler assembler(m.mesh.hexes, all_dofs(m.num_nodes()), m.num_dofs());
-    const Result rest = evaluate(ce, P, VecX::Zero(m.num_dofs()));
+    const CeResult rest = evaluate_elements(ce, P, VecX::Zero(m.num_dofs()));
     EXPECT_EQ(rest.f.lpNorm<Eigen::Infinity>(), 0.0) << to_string(method);  // R = I exactly, d = 0
-    EXPECT_LT(rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15) << to_string(method);
-    const Mat3 Q = random_rotation(g);
+    EXPECT_LT(ce_rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15) << to_string(method);
+    const Mat3 Q = ce_random_rotation(g);
     const Vec3 t(0.3, -0.1, 0.2);
     MatX3 x = m.mesh.nodes;
     for (Eigen::Index i = 0; i < x.rows(); ++i) x.row(i) = (Q * m.mesh.nodes.row(i).transpose() + t).transpose();
-    const Result rigid = evaluate(ce, P, flatten_rows3(x) - flatten_rows3(m.mesh.nodes));
+    const CeResult rigid = evaluate_elements(ce, P, flatten_rows3(x) - flatten_rows3(m.mesh.nodes));
     // |K| ~ E h = 2e4 · 0.02 = 400 N/m, |x| ~ 0.5 m: rounding of a few 1e-13 N
     EXPECT_LT(rigid.f.lpNorm<Eigen::Infinity>(), 1e-10) << to_string(method);
   }
@@ -173,7 +173,7 @@ TEST_P(CorotationalElementsKernel, EmbeddedElementsMatchTheProjectedDirectFormul
     const MatX B = MatX(map.jacobian());
     const VecX p_rest = flatten_rows3(grid.node_positions());
     for (int trial = 0; trial < 3; ++trial) {
-      const MatX3 p = deformed(grid.node_positions(), g);
+      const MatX3 p = ce_deformed(grid.node_positions(), g);
       const VecX pv = flatten_rows3(p);
       // direct: organ node positions x = B p, element forces and tangents, projected by B
       const VecX xv = B * pv;
@@ -185,11 +185,11 @@ TEST_P(CorotationalElementsKernel, EmbeddedElementsMatchTheProjectedDirectFormul
       assemble_stiffness_mass(fm, direct.R, va, 1.0, 0.0, Kv);
       const VecX f_direct = B.transpose() * direct.f;
       const MatX K_direct = B.transpose() * MatX(Kv) * B;
-      const Result r = evaluate(ce, P, pv - p_rest);
+      const CeResult r = evaluate_elements(ce, P, pv - p_rest);
       for (int e = 0; e < fm.mesh.num_hexes(); ++e)
         EXPECT_LT((r.R[e] - direct.R[e]).norm(), 1e-11) << to_string(method) << " element " << e;
-      EXPECT_LT(rel(r.f, f_direct), 1e-10) << to_string(method) << " trial " << trial;
-      EXPECT_LT(rel(r.K, K_direct), 1e-12) << to_string(method);
+      EXPECT_LT(ce_rel(r.f, f_direct), 1e-10) << to_string(method) << " trial " << trial;
+      EXPECT_LT(ce_rel(r.K, K_direct), 1e-12) << to_string(method);
     }
   }
 }
@@ -199,8 +199,8 @@ INSTANTIATE_TEST_SUITE_P(Kernels, CorotationalElementsKernel, ::testing::Values(
 
 TEST(CorotationalElements, BadInputsAreClearErrorsAndChangeNothing) {
   std::mt19937 g(5);
-  const FemModel m = distorted_body(RotationMethod::polar, g);
-  const SpMat P = body_pattern(m);
+  const FemModel m = ce_distorted_body(RotationMethod::polar, g);
+  const SpMat P = ce_body_pattern(m);
   CorotationalElements ce(P);
   ce.add_hexes(m);
   const int before = ce.elements();
@@ -220,7 +220,7 @@ TEST(CorotationalElements, BadInputsAreClearErrorsAndChangeNothing) {
   EXPECT_EQ(ce.elements(), before);
   // still whole: the rest state gives zero force and the rest stiffness
   const HexAssembler assembler(m.mesh.hexes, all_dofs(m.num_nodes()), m.num_dofs());
-  const Result rest = evaluate(ce, P, VecX::Zero(m.num_dofs()));
+  const CeResult rest = evaluate_elements(ce, P, VecX::Zero(m.num_dofs()));
   EXPECT_EQ(rest.f.lpNorm<Eigen::Infinity>(), 0.0);
-  EXPECT_LT(rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15);
+  EXPECT_LT(ce_rel(rest.K, MatX(rest_stiffness(m, assembler))), 1e-15);
 }

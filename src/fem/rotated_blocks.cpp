@@ -8,7 +8,6 @@
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/core/cpu.hpp"
-#include "hyplan/fem/fem_model.hpp"
 
 namespace hyplan {
 
@@ -192,16 +191,6 @@ int RotatedBlockAssembler::add_element(ConstRef<MatX> K, const std::vector<int>&
   pair_.insert(pair_.end(), pairs.begin(), pairs.end());
   offset_.push_back(offset_.back() + nb);
   return elements() - 1;
-}
-
-int RotatedBlockAssembler::add_hexes(const FemModel& fem) {
-  const int first = elements();
-  std::vector<int> nodes(8);
-  for (int e = 0; e < fem.mesh.num_hexes(); ++e) {
-    for (int a = 0; a < 8; ++a) nodes[a] = fem.mesh.hexes(e, a);
-    add_element(fem.element_rest(e).K, nodes);
-  }
-  return first;
 }
 
 void RotatedBlockAssembler::clear(std::vector<double>& acc) const { acc.assign(accumulator_size(), 0.0); }

@@ -319,6 +319,14 @@ struct CholmodSolver::Impl {
   std::vector<int> reached;
   MatX C;
   MatX B_full;  // inverse_gram_rows with CHOLMOD's kernel
+  // C := the rows `reached` of the forward solve Y (kept for gram_rhs_*), G = YᵀY over them
+  template <class MY>
+  void keep_reached(const MY& Y, Ref<MatX> G) {
+    const int nr = static_cast<int>(reached.size());
+    C.resize(n, Y.cols());  // same size every frame: no allocation
+    for (int a = 0; a < nr; ++a) C.row(a) = Y.row(reached[a]);
+    gram(C.topRows(nr), G);
+  }
   VecX g_tmp;   // gram_rhs_* scratch
   std::vector<int> prows;  // inverse_gram_rows: the given rows in the factor's order
 };
@@ -564,10 +572,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
     // Y = L⁻¹ (P B) through the supernodes the right-hand sides reach, G = YᵀY over their rows
     MatX& Y = m.permute(B, m.solve_set(nc));
     m.sn.forward_in_place(Y, m.reached);
-    const int nr = static_cast<int>(m.reached.size());
-    m.C.resize(n, nc);  // same size every frame: no allocation
-    for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
-    gram(m.C.topRows(nr), G);
+    m.keep_reached(Y, G);
     return;
   }
   if (m.L->is_super) {
@@ -613,10 +618,7 @@ void CholmodSolver::inverse_gram(ConstRef<MatX> B, Ref<MatX> G) {
       m.active[i] = 1;
     }
   }
-  const int nr = static_cast<int>(m.reached.size());
-  m.C.resize(n, nc);  // same size every frame: no allocation
-  for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
-  gram(m.C.topRows(nr), G);
+  m.keep_reached(Y, G);
 }
 
 void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<MatX> Bs, Ref<MatX> G) {
@@ -645,10 +647,7 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
   for (int r : m.reached) Y.row(r).setZero();
   for (size_t i = 0; i < rows.size(); ++i) Y.row(m.prows[i]) += Bs.row(static_cast<Eigen::Index>(i));
   m.sn.forward_reached(Y);
-  const int nr = static_cast<int>(m.reached.size());
-  m.C.resize(n, nc);
-  for (int a = 0; a < nr; ++a) m.C.row(a) = Y.row(m.reached[a]);
-  gram(m.C.topRows(nr), G);
+  m.keep_reached(Y, G);
   m.kept_cols = nc;
 }
 

@@ -166,8 +166,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   // add K_ij w_j to (K w)_i): K_p's values from the accumulator, A = c₁ M + c₂ K, f = f_rot − K d, and
   // b = h f − hα M v − c₂ K v = h f_rot − K (h d + c₂ v) − M (hα v).
   const int n = num_dofs();
-  ws.Kv.setZero(n);  // K d
-  ws.Mv.setZero(n);  // K (h d + c₂ v) + M (hα v)
+  ws.Kd.setZero(n);
+  ws.damping.setZero(n);
   const int* outer = pattern_.outerIndexPtr();
   const int* inner = pattern_.innerIndexPtr();
   const int* src = elements_.value_sources().data();
@@ -177,8 +177,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   double* av = ws.A.valuePtr();
   const double* d = ws.d.data();
   const double* v = s.v.data();
-  double* kd = ws.Kv.data();
-  double* y = ws.Mv.data();
+  double* kd = ws.Kd.data();
+  double* y = ws.damping.data();
   for (int j = 0; j < n; ++j) {
     const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
@@ -189,8 +189,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
       y[i] += k * wj + mv[p] * uj;
     }
   }
-  ws.b = h * ws.f - ws.Mv;
-  ws.f -= ws.Kv;
+  ws.b = h * ws.f - ws.damping;
+  ws.f -= ws.Kd;
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);

@@ -20,8 +20,6 @@
 
 namespace hyplan {
 
-struct FemModel;
-
 class RotatedBlockAssembler {
  public:
   RotatedBlockAssembler() = default;
@@ -33,9 +31,6 @@ class RotatedBlockAssembler {
   /// read) on the g distinct nodes `nodes`. Returns the element's index. InputError when a block
   /// entry is not in the pattern, a node is repeated or outside it, or the sizes disagree.
   int add_element(ConstRef<MatX> K, const std::vector<int>& nodes);
-  /// Registers every hexahedron of `fem` (its mesh's nodes, its rest stiffness), in mesh order.
-  /// Returns the index of the first.
-  int add_hexes(const FemModel& fem);
 
   /// Size of the accumulator add() and write() work on.
   size_t accumulator_size() const { return 9 * num_pairs_; }

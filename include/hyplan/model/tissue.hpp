@@ -54,7 +54,8 @@ struct TissueWorkspace {
   VecX f;                       ///< total internal force (3G)
   VecX b;
   VecX d;                       ///< p − p_rest (scratch)
-  VecX Mv, Kv;                  ///< products with M_p and K_p (scratch)
+  VecX Kd;                      ///< K_p d (scratch of assemble)
+  VecX damping;                 ///< K_p (h d + c₂ v) + M_p (hα v) (scratch of assemble)
   std::vector<double> blocks;   ///< node-block accumulator of the rotated stiffness (scratch)
   CholmodSolver chol;
   double h = 0;

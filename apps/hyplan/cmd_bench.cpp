@@ -60,7 +60,8 @@ void add_bench(CLI::App& app) {
       "bench",
       "Time the plan's inverse frames on a scene: the insertion, then the alignment on each "
       "target from the post-insertion state (no bed search, no output files). Prints JSON: frame "
-      "time median/p90, the per-phase split, constraint counts and QP iterations.");
+      "time median/p90/mean, the per-phase split, constraint counts, QP iterations and how many "
+      "frames factorized the tissue.");
   c->add_option("SCENE", a->scene, "scene file (YAML, docs/scene-format.md)")->required();
   c->add_option("--set", a->set, "override a scene field: path=value (repeatable)");
   c->add_option("--frames", a->frames, "stop after N frames (0: all the plan's frames)")
@@ -120,6 +121,11 @@ void add_bench(CLI::App& app) {
     j["grid_nodes"] = m->tissue->num_nodes();
     j["median_frame_ms"] = frame.quantile(0.5);
     j["p90_frame_ms"] = frame.quantile(0.9);
+    j["mean_frame_ms"] = frame.summary()["mean"];
+    // how many frames factorized the tissue (it keeps its factor while its tangent is unchanged,
+    // or turned less than patient.tangent_refresh_angle)
+    j["tissue_factorizations"] = ws.tissue.factorizations;
+    j["tangent_refresh_angle"] = m->tissue->params().tangent_refresh_angle;
     j["split_median_ms"] = {{"assembly", assembly.quantile(0.5)},
                             {"factorization", factor.quantile(0.5)},
                             {"free_motion", free_motion.quantile(0.5)},

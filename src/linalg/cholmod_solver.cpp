@@ -80,6 +80,7 @@ struct CholmodSolver::Impl {
   cholmod_dense* E1 = nullptr;
   int n = -1;
   bool factorized = false;
+  long factorize_calls = 0;  // factorize() calls, successful or not (factorizations())
   // columns of the forward solve Y = L⁻¹ P B kept by the last inverse_gram(_rows) (C, reached)
   // for the current factor; −1: none (any factorization or analysis drops it)
   Eigen::Index kept_cols = -1;
@@ -457,6 +458,7 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
                                                             << A.rows() << "x" << A.cols());
   m.factorized = false;
   m.kept_cols = -1;
+  ++m.factorize_calls;
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
   // one vectorized pass; the loop that names the entry only when there is one
@@ -705,6 +707,7 @@ const std::string& CholmodSolver::blas() { return blas_in_use(); }
 bool CholmodSolver::eliminates_last() const { return impl_->last_applied; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
+long CholmodSolver::factorizations() const { return impl_->factorize_calls; }
 long CholmodSolver::factor_nonzeros() const {
   const Impl& m = *impl_;
   if (!m.L || !m.factorized) return 0;

@@ -16,6 +16,9 @@ Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
   HYPLAN_THROW_UNLESS(std::isfinite(params_.spring_stiffness) && params_.spring_stiffness > 0,
                       "patient.spring_stiffness: expected > 0 N/m, got " << params_.spring_stiffness);
   validate_damping(params_.fem.damping, "patient.damping");
+  HYPLAN_THROW_UNLESS(params_.tangent_refresh_angle >= 0 && params_.tangent_refresh_angle < M_PI,
+                      "patient.tangent_refresh_angle: expected a number in [0, pi) rad, got "
+                          << params_.tangent_refresh_angle);
   grid_W_ = params_.grid;
   grid_W_.origin.z() += params_.bed_height;
   const mapping::RegularGrid& g = grid_W_;
@@ -149,7 +152,8 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   ws.d = s.p - p_rest_;
   ws.f.setZero(num_dofs());
   elements_.clear(ws.blocks);
-  elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.f.data());
+  ws.R.resize(static_cast<size_t>(elements_.elements()));
+  elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.f.data(), ws.R.data());
   // the springs go into the accumulator's diagonal entries (each pattern value has its own entry)
   const std::vector<int>& src = elements_.value_sources();
   for (size_t k = 0; k < spring_slots_.size(); ++k) ws.blocks[static_cast<size_t>(src[spring_slots_[k]])] += params_.spring_stiffness;
@@ -179,12 +183,27 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   const double* v = s.v.data();
   double* kd = ws.Kd.data();
   double* y = ws.damping.data();
+  // keep the factored A_p? (the tangent is a function of the element rotations, h and constants)
+  bool refresh = ws.factored_by != this || ws.h_factored != h || !ws.chol.factorized() ||
+                 ws.factor_id != ws.chol.factorizations() || ws.R_factored.size() != ws.R.size();
+  double min_trace = 3;  // min over elements of tr(R_factoredᵀ R) = 1 + 2 cos(turn); NaN sticks
+  if (!refresh) {
+    bool identical = true;
+    for (size_t e = 0; e < ws.R.size(); ++e) {
+      identical = identical && (ws.R[e].array() == ws.R_factored[e].array()).all();
+      const double t = (ws.R[e].array() * ws.R_factored[e].array()).sum();
+      if (!(t >= min_trace)) min_trace = t;
+    }
+    const double angle = params_.tangent_refresh_angle;
+    refresh = !identical && (angle <= 0 || !(min_trace >= 1 + 2 * std::cos(angle)));
+  }
+  ws.turn = std::acos(std::clamp(0.5 * (min_trace - 1), -1.0, 1.0));
   for (int j = 0; j < n; ++j) {
     const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
       const int i = inner[p];
       const double k = kv[p] = acc[src[p]];
-      av[p] = c1 * mv[p] + c2 * k;
+      if (refresh) av[p] = c1 * mv[p] + c2 * k;
       kd[i] += k * dj;
       y[i] += k * wj + mv[p] * uj;
     }
@@ -192,10 +211,24 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.b = h * ws.f - ws.damping;
   ws.f -= ws.Kd;
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
+  if (!refresh) {
+    ws.t_factor_ms = 0;
+    return {};
+  }
+  ws.factored_by = nullptr;
+  ++ws.factorizations;
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);
   ws.t_factor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  if (!st.ok()) st.cause = "tissue system A_p: " + st.cause;
+  if (!st.ok()) {
+    st.cause = "tissue system A_p: " + st.cause;
+    return st;
+  }
+  ws.h_factored = h;
+  ws.factored_by = this;
+  ws.factor_id = ws.chol.factorizations();
+  ws.R_factored = ws.R;
+  ws.turn = 0;
   return st;
 }
 

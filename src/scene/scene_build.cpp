@@ -62,6 +62,7 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   tp.fem.damping = pa.damping;
   tp.fixed_faces = pa.fixed_sides;
   tp.spring_stiffness = pa.spring_stiffness;
+  tp.tangent_refresh_angle = pa.tangent_refresh_angle;
   tp.bed_height = bed_height;
   for (size_t i = 0; i < pa.organs.size(); ++i) {
     const OrganSpec& o = pa.organs[i];

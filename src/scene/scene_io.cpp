@@ -536,7 +536,8 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
       c, n, "patient",
       {"grid_min", "grid_max", "grid_margin", "grid_nodes", "tissue", "damping", "fixed_sides",
        "spring_stiffness", "organs", "bed_height", "bed_height_min", "bed_height_max",
-       "prostate_voxel_size", "image_units", "image_coordinates", "image_to_patient"});
+       "prostate_voxel_size", "tangent_refresh_angle", "image_units", "image_coordinates",
+       "image_to_patient"});
   PatientSpec p;
 
   // the image frame of the organ meshes (and of markups targets)
@@ -610,6 +611,9 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
       m.number("spring_stiffness", p.spring_stiffness, kPositive, "a number > 0 N/m");
   p.prostate_voxel_size =
       m.number("prostate_voxel_size", p.prostate_voxel_size, kPositive, "a number > 0 m");
+  p.tangent_refresh_angle = m.number(
+      "tangent_refresh_angle", p.tangent_refresh_angle,
+      [](double v) { return v >= 0 && v < 3.141592653589793; }, "a number in [0, pi) rad");
 
   // bed
   p.bed_height = m.number("bed_height", p.bed_height, any_finite, "a finite number [m]");
@@ -1115,6 +1119,7 @@ std::string scene_to_yaml(const SceneSpec& s) {
     << "  bed_height_min: " << num(pa.bed_height_min) << "\n"
     << "  bed_height_max: " << num(pa.bed_height_max) << "\n"
     << "  prostate_voxel_size: " << num(pa.prostate_voxel_size) << "\n"
+    << "  tangent_refresh_angle: " << num(pa.tangent_refresh_angle) << "\n"
     << "  organs:\n";
   for (const OrganSpec& og : pa.organs) {
     o << "    - {name: " << quoted(og.name) << ", role: " << og.role

@@ -98,6 +98,10 @@ class CholmodSolver {
   int rows() const;
   bool analyzed() const;
   bool factorized() const;
+  /// factorize() calls so far, successful or not (compute() counts when it factorizes): while this
+  /// and factorized() are unchanged, the factor is the one a caller made (Tissue::assemble keeps
+  /// its factor across frames by it).
+  long factorizations() const;
   /// Whether the factor is supernodal: always with FactorKernel::supernodal; with
   /// FactorKernel::cholmod when CHOLMOD's analysis chose its supernodal path (dense enough factors).
   bool supernodal() const;

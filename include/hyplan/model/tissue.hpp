@@ -41,6 +41,10 @@ struct TissueParams {
   double spring_stiffness = 1e5;  ///< [N/m] per held node
   std::vector<EmbeddedVolume> volumes;
   double bed_height = 0.0;        ///< z offset of P in W [m]
+  /// [rad], in [0, π). assemble() keeps the factored A_p while no element has turned by more than
+  /// this since A_p was factored (and h is the same): modified Newton, see assemble(). 0: only
+  /// while the tangent is unchanged bit for bit (every element rotation equal), i.e. exact.
+  double tangent_refresh_angle = 0.0;
 };
 
 struct TissueState {
@@ -60,6 +64,15 @@ struct TissueWorkspace {
   CholmodSolver chol;
   double h = 0;
   double t_factor_ms = 0;       ///< wall time of the last numeric factorization
+  // The factored A_p (assemble): the rotations and h it was made with, and chol's factorization
+  // count right after (another factorization of chol, e.g. by solve_static, replaces it).
+  std::vector<Mat3> R;           ///< element rotations of the last force evaluation (scratch)
+  std::vector<Mat3> R_factored;  ///< element rotations of the factored A_p
+  double h_factored = 0;
+  const void* factored_by = nullptr;  ///< the Tissue whose assemble() made the factor
+  long factor_id = -1;           ///< chol.factorizations() after A_p was factored
+  long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
+  double turn = 0;               ///< largest element rotation since the factored A_p, last assemble [rad]
 };
 
 class Tissue {
@@ -85,7 +98,15 @@ class Tissue {
 
   /// Internal forces f(p) (3G) and the projected stiffness K_p (grid + volumes + springs).
   void compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws) const;
-  /// A_p, b_p for time step h and the numeric factorization.
+  /// b_p (and f, K_p) for time step h, and ws.chol holding a factorization of A_p. A_p is
+  /// factorized again unless ws.chol still holds the one assemble() made with this h and no
+  /// element has turned since by more than params().tangent_refresh_angle (with 0: unless every
+  /// element rotation is what it was, so A_p is the same bit for bit — an untouched tissue, e.g.
+  /// before the probe meets the wall, costs no factorization). A kept factor is of the tangent at
+  /// its frame (modified Newton): the forces and b_p are always the current ones, so rest states
+  /// and equilibria are those of the exact tangent; only the steps towards them differ. ws.A
+  /// holds the factored matrix; ws.turn the largest element rotation since it [rad];
+  /// ws.t_factor_ms is 0 when the factor was kept.
   StatusReport assemble(const TissueState& s, double h, TissueWorkspace& ws) const;
   /// Static equilibrium under external grid-node forces f_ext (3G), Newton with K_p.
   StatusReport solve_static(TissueState& s, const VecX& f_ext, TissueWorkspace& ws,

@@ -132,6 +132,9 @@ struct PatientSpec {
   double bed_height_min = -0.05;       ///< allowed range for the bed search [m]:
   double bed_height_max = 0.05;        ///<   min ≤ bed_height ≤ max, min < max
   double prostate_voxel_size = 0.004;  ///< edge of the prostate/bone voxel hexahedra [m] > 0
+  /// [rad] in [0, π): the tissue factorization is kept while no element has turned by more than
+  /// this since it was made (modified Newton, TissueParams::tangent_refresh_angle); 0 = exact.
+  double tangent_refresh_angle = 0.0;
   ImageFrameSpec image;                ///< YAML: image_units, image_coordinates, image_to_patient
 };
 

@@ -228,7 +228,6 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.factored_by = this;
   ws.factor_id = ws.chol.factorizations();
   ws.R_factored = ws.R;
-  ws.turn = 0;
   return st;
 }
 

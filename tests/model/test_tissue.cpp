@@ -132,3 +132,166 @@ TEST(Tissue, BadParametersAreClearErrors) {
   p.spring_stiffness = 0;
   EXPECT_THROW(Tissue{p}, InputError);
 }
+
+// ------------------------------------------------------------------------------------------
+// keeping the factor of A_p across frames (Tissue::assemble)
+
+namespace {
+// a state displaced from rest by `amplitude` times a fixed random field (seeded)
+TissueState displaced_state(const Tissue& t, double amplitude, unsigned seed) {
+  TissueState s = t.rest_state();
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < s.p.size(); ++i) s.p(i) += amplitude * u(g);
+  for (int i = 0; i < s.v.size(); ++i) s.v(i) = 0.1 * amplitude * u(g);
+  return s;
+}
+// x = A⁻¹ b with the workspace's factor
+VecX factor_solve(TissueWorkspace& ws) {
+  VecX x(ws.b.size());
+  ws.chol.solve(ws.b, x);
+  return x;
+}
+}  // namespace
+
+TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
+  const Tissue t(params(1e3));
+  TissueWorkspace ws = t.make_workspace();
+  const double h = 0.01;
+  TissueState s = t.rest_state();
+  ASSERT_TRUE(t.assemble(s, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 1);
+  ASSERT_TRUE(t.assemble(s, h, ws).ok());  // at rest again: same rotations (all I), same A_p
+  EXPECT_EQ(ws.factorizations, 1);
+  EXPECT_EQ(ws.t_factor_ms, 0.0);
+  EXPECT_EQ(ws.turn, 0.0);
+
+  // a deformed state: every element rotation changes, A_p is factorized again; the same state
+  // once more keeps it, and its solves equal a fresh workspace's bit for bit
+  const TissueState d = displaced_state(t, 2e-3, 5);
+  ASSERT_TRUE(t.assemble(d, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 2);
+  EXPECT_GT(ws.turn, 0.0);
+  ASSERT_TRUE(t.assemble(d, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 2);
+  TissueWorkspace fresh = t.make_workspace();
+  ASSERT_TRUE(t.assemble(d, h, fresh).ok());
+  EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
+  EXPECT_EQ(ws.b, fresh.b);
+  EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+
+  // another h, or another factorization in the same solver (solve_static factorizes K_p), or
+  // another tissue's workspace: factorized again
+  ASSERT_TRUE(t.assemble(d, 2 * h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 3);
+  ASSERT_TRUE(t.assemble(d, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 4);
+  TissueState st = t.rest_state();
+  const long before = ws.chol.factorizations();
+  t.solve_static(st, 1e-3 * VecX::Ones(t.num_dofs()), ws, 1);  // one Newton step: factorizes K_p
+  ASSERT_GT(ws.chol.factorizations(), before);
+  ASSERT_TRUE(t.assemble(d, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 5);
+  EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+  const Tissue t2(params(2e3));
+  ASSERT_TRUE(t2.assemble(d, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 6);
+}
+
+TEST(TissueFactor, RefreshAngleKeepsTheLastFactoredTangent) {
+  TissueParams p = params(1e3);
+  p.tangent_refresh_angle = 0.05;
+  const Tissue t(p);
+  TissueWorkspace ws = t.make_workspace();
+  const double h = 0.01;
+  const TissueState s0 = displaced_state(t, 1e-3, 11);
+  ASSERT_TRUE(t.assemble(s0, h, ws).ok());
+  ASSERT_EQ(ws.factorizations, 1);
+  const MatX A0 = MatX(ws.A);
+  // a little further: rotations change by less than 0.05 rad, the factor (and ws.A) stay those of
+  // s0, while b is the current one; the step solves A(s0) x = b(s1)
+  TissueState s1 = s0;
+  s1.p += displaced_state(t, 2e-4, 12).p - t.rest_state().p;
+  ASSERT_TRUE(t.assemble(s1, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 1);
+  EXPECT_GT(ws.turn, 0.0);
+  EXPECT_LT(ws.turn, 0.05);
+  EXPECT_EQ(MatX(ws.A), A0);
+  TissueWorkspace fresh = t.make_workspace();
+  ASSERT_TRUE(t.assemble(s1, h, fresh).ok());
+  EXPECT_EQ(ws.b, fresh.b);
+  EXPECT_EQ(ws.f, fresh.f);
+  EXPECT_GT((MatX(fresh.A) - A0).norm(), 0.0);  // the current tangent differs
+  const VecX x = factor_solve(ws);
+  EXPECT_LE((A0 * x - ws.b).norm(), 1e-10 * ws.b.norm());
+  // the criterion is the largest element turn: its value equals a direct evaluation
+  std::vector<Mat3> R0 = fresh.R_factored;  // fresh factored at s1
+  TissueWorkspace w0 = t.make_workspace();
+  ASSERT_TRUE(t.assemble(s0, h, w0).ok());
+  double turn = 0;
+  for (size_t e = 0; e < R0.size(); ++e)
+    turn = std::max(turn, Eigen::AngleAxisd(w0.R_factored[e].transpose() * R0[e]).angle());
+  EXPECT_NEAR(ws.turn, turn, 1e-7);
+  // far enough that some element turns by more than 0.05 rad: factorized again
+  TissueState s2 = s0;
+  s2.p += displaced_state(t, 8e-3, 13).p - t.rest_state().p;
+  ASSERT_TRUE(t.assemble(s2, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 2);
+  EXPECT_GT(ws.turn, 0.05);
+  TissueWorkspace fresh2 = t.make_workspace();
+  ASSERT_TRUE(t.assemble(s2, h, fresh2).ok());
+  EXPECT_EQ(MatX(ws.A), MatX(fresh2.A));
+}
+
+TEST(TissueFactor, StepsWithAKeptTangentComeToTheStaticEquilibrium) {
+  // A physical law: rest under a load is where the forces balance, whatever tangent the steps
+  // towards it used. Backward Euler steps under 3 N on the rectum wall patch come to rest at
+  // solve_static's equilibrium with the exact tangent and with a kept one (fewer factorizations).
+  MatX3 wall(9, 3);
+  for (int i = 0; i < 9; ++i) wall.row(i) = Vec3(0.02 + 0.005 * (i % 3), -0.005 + 0.005 * (i / 3), 0.012);
+  VecX fw = VecX::Zero(27);
+  for (int i = 0; i < 9; ++i) fw(3 * i + 2) = 3.0 / 9;
+  TissueState eq;
+  {
+    const Tissue t(params(1e3));
+    eq = t.rest_state();
+    TissueWorkspace ws = t.make_workspace();
+    const StatusReport st = t.solve_static(eq, t.embed(wall, "wall").apply_jt(fw), ws, 100, 1e-10);
+    ASSERT_TRUE(st.ok()) << st.cause;
+  }
+  const double h = 0.05;
+  long exact_factorizations = 0;
+  for (double angle : {0.0, 0.1}) {
+    SCOPED_TRACE(angle);
+    TissueParams p = params(1e3);
+    p.tangent_refresh_angle = angle;
+    const Tissue t(p);
+    const VecX f_ext = t.embed(wall, "wall").apply_jt(fw);
+    TissueState s = t.rest_state();
+    TissueWorkspace ws = t.make_workspace();
+    int steps = 0;
+    double max_turn = 0;
+    for (; steps < 3000; ++steps) {
+      ASSERT_TRUE(t.assemble(s, h, ws).ok());
+      max_turn = std::max(max_turn, ws.turn);
+      const VecX r = ws.f + f_ext;
+      if (r.norm() <= 1e-10 * f_ext.norm() && s.v.norm() <= 1e-10) break;
+      VecX dv(t.num_dofs());
+      ws.chol.solve(ws.b + h * f_ext, dv);
+      s.v += dv;
+      s.p += h * s.v;
+    }
+    const double moved = (eq.p - t.rest_state().p).norm();
+    std::printf("  refresh angle %.2f: %d steps, %ld factorizations, largest turn found %.3f rad, "
+                "|p - p_static| / |p_static - p_rest| = %.1e\n",
+                angle, steps, ws.factorizations, max_turn, (s.p - eq.p).norm() / moved);
+    ASSERT_LT(steps, 3000);
+    EXPECT_LE((s.p - eq.p).norm(), 1e-8 * moved);
+    if (angle == 0.0) {
+      exact_factorizations = ws.factorizations;
+    } else {
+      EXPECT_LT(ws.factorizations, exact_factorizations / 2);
+      EXPECT_GT(max_turn, 0.0);
+    }
+  }
+}

@@ -58,6 +58,28 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
   EXPECT_EQ(j["totals"]["reached"], 4);
 }
 
+// The tissue factor kept while no element turns more than 0.05 rad (modified Newton steps,
+// Tissue::assemble): the same plan outcome, and since the forces are exact the same physical
+// result — every needle entry point within 0.01 mm of the exact run's (measured: ≤ 0.0006 mm),
+// a tenth of the 0.1 mm alignment tolerance.
+TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
+  const PlanRun exact = run_default();
+  const PlanRun kept = run_default({"patient.tangent_refresh_angle=0.05"});
+  ASSERT_EQ(kept.report.targets.size(), exact.report.targets.size());
+  for (size_t i = 0; i < exact.report.targets.size(); ++i) {
+    const TargetReport &a = exact.report.targets[i], &b = kept.report.targets[i];
+    SCOPED_TRACE(a.name);
+    EXPECT_EQ(b.status, a.status) << b.cause;
+    EXPECT_LE(b.alignment_error, 1e-4);
+    EXPECT_LE(b.max_contact_force_sum, kept.report.force_limit + 1e-9);
+    ASSERT_TRUE(a.needle.entry_P.has_value() && b.needle.entry_P.has_value());
+    const double d = (*b.needle.entry_P - *a.needle.entry_P).norm();
+    std::printf("  %s: entry points %.2e m apart, alignment %.3e / %.3e m\n", a.name.c_str(), d,
+                a.alignment_error, b.alignment_error);
+    EXPECT_LE(d, 1e-5);
+  }
+}
+
 // A 15° guide (the earlier default) reaches the anterior targets only with the tip pulled back to
 // the entry: the alignment stops as "withdrawn", the bed search runs its evaluations (each a fresh
 // insertion and alignment) and the target is reported unreachable with the cause, never "reached"

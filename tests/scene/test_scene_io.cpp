@@ -130,6 +130,7 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
   EXPECT_EQ(ta.bed_height_min, tb.bed_height_min);
   EXPECT_EQ(ta.bed_height_max, tb.bed_height_max);
   EXPECT_EQ(ta.prostate_voxel_size, tb.prostate_voxel_size);
+  EXPECT_EQ(ta.tangent_refresh_angle, tb.tangent_refresh_angle);
   ASSERT_EQ(ta.organs.size(), tb.organs.size());
   for (std::size_t i = 0; i < ta.organs.size(); ++i) {
     EXPECT_EQ(ta.organs[i].name, tb.organs[i].name);
@@ -261,6 +262,7 @@ TEST(SceneLoad, FullSceneReadsEveryField) {
   EXPECT_EQ(s.patient.grid_nodes, (std::array<int, 3>{5, 6, 3}));
   EXPECT_EQ(s.patient.fixed_sides, (std::vector<std::string>{"x_max", "y_min", "y_max"}));
   EXPECT_EQ(s.patient.spring_stiffness, 2e5);
+  EXPECT_EQ(s.patient.tangent_refresh_angle, 0.02);
   EXPECT_EQ(s.patient.bed_height, 0.01);
   ASSERT_EQ(s.patient.organs.size(), 4u);
   EXPECT_EQ(rectum_index(s.patient), 0);
@@ -324,6 +326,7 @@ TEST(SceneLoad, MinimalSceneTakesTheDesignDefaults) {
   EXPECT_EQ(s.patient.tissue.poisson_ratio, 0.0);
   EXPECT_EQ(s.patient.tissue.density, 1000.0);
   EXPECT_EQ(s.patient.spring_stiffness, 1e5);
+  EXPECT_EQ(s.patient.tangent_refresh_angle, 0.0);  // exact: the tangent of every frame
   EXPECT_EQ(s.patient.fixed_sides.size(), 4u);
   EXPECT_EQ(s.patient.bed_height_min, -0.05);
   EXPECT_EQ(s.patient.bed_height_max, 0.05);
@@ -404,6 +407,9 @@ TEST(SceneOverrides, ErrorsNameTheOverride) {
       {"a..b=1", "expected a dotted path without empty parts"},
       {"time_step=[1, 2", "expected a YAML value, got a syntax error"},
       {"patient.bed_height=0.2", "--set patient.bed_height=0.2: patient.bed_height: expected"},
+      {"patient.tangent_refresh_angle=-0.1",
+       "--set patient.tangent_refresh_angle=-0.1: patient.tangent_refresh_angle: expected a number "
+       "in [0, pi) rad, got -0.1"},
   };
   EXPECT_NE(load_error(minimal_path(), {"targets.0.radius=0.004"})
                 .find("--set targets.0.radius=0.004: targets: expected inline targets to override"),

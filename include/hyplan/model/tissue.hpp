@@ -72,7 +72,9 @@ struct TissueWorkspace {
   const void* factored_by = nullptr;  ///< the Tissue whose assemble() made the factor
   long factor_id = -1;           ///< chol.factorizations() after A_p was factored
   long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
-  double turn = 0;               ///< largest element rotation since the factored A_p, last assemble [rad]
+  /// The last assemble()'s criterion: the largest element rotation between its state and the
+  /// factor it found [rad] (0 when there was none to compare with).
+  double turn = 0;
 };
 
 class Tissue {
@@ -105,7 +107,7 @@ class Tissue {
   /// before the probe meets the wall, costs no factorization). A kept factor is of the tangent at
   /// its frame (modified Newton): the forces and b_p are always the current ones, so rest states
   /// and equilibria are those of the exact tangent; only the steps towards them differ. ws.A
-  /// holds the factored matrix; ws.turn the largest element rotation since it [rad];
+  /// holds the factored matrix; ws.turn the largest element rotation the criterion found [rad];
   /// ws.t_factor_ms is 0 when the factor was kept.
   StatusReport assemble(const TissueState& s, double h, TissueWorkspace& ws) const;
   /// Static equilibrium under external grid-node forces f_ext (3G), Newton with K_p.

@@ -39,6 +39,7 @@ patient:
   bed_height_min: -0.04
   bed_height_max: 0.06
   prostate_voxel_size: 0.005
+  tangent_refresh_angle: 0.02
   organs:
     - {name: rectum, role: rectum, mesh: meshes/rectum.stl}
     - {name: prostate, role: prostate, mesh: meshes/prostate.stl,

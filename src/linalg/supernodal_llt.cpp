@@ -134,6 +134,9 @@ __attribute__((target("avx2,fma"))) void sub_avx2(Index m, Index n, Index k, con
       for (Index p = 0; p < kc; ++p)
         for (Index i = 0; i < 8; ++i) packed[8 * p + i] = i < tail ? Ak[m8 + i + p * lda] : 0.0;
     Index j = 0;
+    for (; j + 6 <= n; j += 6)
+      for (Index i = lower ? j / 8 * 8 : 0; i < m; i += 8)
+        tile_sub<6>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
     for (; j + 4 <= n; j += 4)
       for (Index i = lower ? j / 8 * 8 : 0; i < m; i += 8)
         tile_sub<4>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
@@ -509,6 +512,22 @@ int SupernodalLlt::factorize(const double* values, const long* dest, long count)
   return factorize(values);
 }
 
+namespace {
+// col[rel[i]] += c[i], i < count (rows of a target column; the pointers do not overlap)
+inline void scatter_add(double* __restrict col, const int* __restrict rel, const double* __restrict c, int count) {
+  int i = 0;
+  for (; i + 4 <= count; i += 4) {
+    const int r0 = rel[i], r1 = rel[i + 1], r2 = rel[i + 2], r3 = rel[i + 3];
+    const double c0 = c[i], c1 = c[i + 1], c2 = c[i + 2], c3 = c[i + 3];
+    col[r0] += c0;
+    col[r1] += c1;
+    col[r2] += c2;
+    col[r3] += c3;
+  }
+  for (; i < count; ++i) col[rel[i]] += c[i];
+}
+}  // namespace
+
 int SupernodalLlt::factorize(const double* values) {
   HYPLAN_DEMAND(static_cast<int>(map_ptr_.size()) == nsuper_ + 1);
   for (int t = 0; t < nsuper_; ++t) {
@@ -531,10 +550,8 @@ int SupernodalLlt::factorize(const double* values) {
         // (measured: copying runs of consecutive rows as vectors is slower than this scalar loop)
         Block C(work_.data(), m, w);
         sub_abt_lower(C, Ld.middleRows(p1, m), Ld.middleRows(p1, w), simd_, true);
-        for (int j = 0; j < w; ++j) {
-          double* col = Lt.data() + static_cast<Eigen::Index>(rel[j]) * nr;
-          for (int i = j; i < m; ++i) col[rel[i]] += C(i, j);
-        }
+        for (int j = 0; j < w; ++j)
+          scatter_add(Lt.data() + static_cast<Eigen::Index>(rel[j]) * nr, rel + j, &C(j, j), m - j);
       }
     }
     const Index info = panel_cholesky(Lt, simd_);

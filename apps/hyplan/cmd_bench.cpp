@@ -125,6 +125,7 @@ void add_bench(CLI::App& app) {
     // how many frames factorized the tissue (it keeps its factor while its tangent is unchanged,
     // or turned less than patient.tangent_refresh_angle)
     j["tissue_factorizations"] = ws.tissue.factorizations;
+    j["tissue_assemblies_skipped"] = ws.tissue.assemblies_skipped;  // unchanged state: nothing to do
     j["tangent_refresh_angle"] = m->tissue->params().tangent_refresh_angle;
     j["split_median_ms"] = {{"assembly", assembly.quantile(0.5)},
                             {"factorization", factor.quantile(0.5)},

@@ -149,6 +149,7 @@ void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws)
 
 void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
+  ws.assembled_by = nullptr;  // f, K_p and R change here
   ws.d = s.p - p_rest_;
   ws.f.setZero(num_dofs());
   elements_.clear(ws.blocks);
@@ -159,9 +160,23 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   for (size_t k = 0; k < spring_slots_.size(); ++k) ws.blocks[static_cast<size_t>(src[spring_slots_[k]])] += params_.spring_stiffness;
 }
 
+void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {
+  ws.p_assembled = s.p;
+  ws.v_assembled = s.v;
+  ws.assembled_by = this;
+}
+
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(std::isfinite(h) && h > 0, "time_step: expected a finite value > 0 s, got " << h);
   HYPLAN_THROW_UNLESS(s.v.size() == num_dofs(), "tissue state: expected " << num_dofs() << " velocities");
+  // the state of the last complete call, with its factor still in the solver: nothing changed
+  if (ws.assembled_by == this && ws.h == h && ws.factored_by == this && ws.chol.factorized() &&
+      ws.factor_id == ws.chol.factorizations() && ws.p_assembled.size() == s.p.size() &&
+      ws.v_assembled.size() == s.v.size() && ws.p_assembled == s.p && ws.v_assembled == s.v) {
+    ++ws.assemblies_skipped;
+    ws.t_factor_ms = 0;
+    return {};
+  }
   rotation_part(s, ws);  // ws.f: the rotation part of the forces so far
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
@@ -213,6 +228,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   if (!refresh) {
     ws.t_factor_ms = 0;
+    remember_state(s, ws);
     return {};
   }
   ws.factored_by = nullptr;
@@ -228,6 +244,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.factored_by = this;
   ws.factor_id = ws.chol.factorizations();
   ws.R_factored = ws.R;
+  remember_state(s, ws);
   return st;
 }
 

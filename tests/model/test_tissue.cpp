@@ -131,6 +131,17 @@ TEST(Tissue, BadParametersAreClearErrors) {
   p = params(1e3);
   p.spring_stiffness = 0;
   EXPECT_THROW(Tissue{p}, InputError);
+  for (double angle : {-1e-3, M_PI, std::nan("")}) {
+    p = params(1e3);
+    p.tangent_refresh_angle = angle;
+    try {
+      Tissue{p};
+      ADD_FAILURE() << "accepted tangent_refresh_angle " << angle;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("patient.tangent_refresh_angle: expected a number in [0, pi) rad"),
+                std::string::npos) << e.what();
+    }
+  }
 }
 
 // ------------------------------------------------------------------------------------------
@@ -161,10 +172,17 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   TissueState s = t.rest_state();
   ASSERT_TRUE(t.assemble(s, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 1);
-  ASSERT_TRUE(t.assemble(s, h, ws).ok());  // at rest again: same rotations (all I), same A_p
+  ASSERT_TRUE(t.assemble(s, h, ws).ok());  // the same state again: nothing to do
   EXPECT_EQ(ws.factorizations, 1);
+  EXPECT_EQ(ws.assemblies_skipped, 1);
   EXPECT_EQ(ws.t_factor_ms, 0.0);
   EXPECT_EQ(ws.turn, 0.0);
+  TissueState moving = s;  // at rest but moving: assembled again (b changes), A_p is the same
+  moving.v.setConstant(1e-3);
+  ASSERT_TRUE(t.assemble(moving, h, ws).ok());
+  EXPECT_EQ(ws.factorizations, 1);
+  EXPECT_EQ(ws.assemblies_skipped, 1);
+  EXPECT_GT(ws.b.norm(), 0.0);
 
   // a deformed state: every element rotation changes, A_p is factorized again; the same state
   // once more keeps it, and its solves equal a fresh workspace's bit for bit
@@ -172,13 +190,23 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 2);
   EXPECT_GT(ws.turn, 0.0);
+  // d again after another force evaluation on the workspace: assembled (not skipped), the
+  // factor kept (the rotations are d's), everything as a fresh workspace has it
+  t.compute_forces_stiffness(t.rest_state(), ws);
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 2);
+  EXPECT_EQ(ws.assemblies_skipped, 1);
   TissueWorkspace fresh = t.make_workspace();
   ASSERT_TRUE(t.assemble(d, h, fresh).ok());
   EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
+  EXPECT_EQ(MatX(ws.K_p), MatX(fresh.K_p));
   EXPECT_EQ(ws.b, fresh.b);
+  EXPECT_EQ(ws.f, fresh.f);
   EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+  ASSERT_TRUE(t.assemble(d, h, ws).ok());  // and once more: skipped, the same
+  EXPECT_EQ(ws.assemblies_skipped, 2);
+  EXPECT_EQ(ws.b, fresh.b);
+  EXPECT_EQ(ws.f, fresh.f);
 
   // another h, or another factorization in the same solver (solve_static factorizes K_p), or
   // another tissue's workspace: factorized again

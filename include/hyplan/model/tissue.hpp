@@ -75,6 +75,11 @@ struct TissueWorkspace {
   /// The last assemble()'s criterion: the largest element rotation between its state and the
   /// factor it found [rad] (0 when there was none to compare with).
   double turn = 0;
+  // The state of the last complete assemble() (its f, K_p, b and factor are still in place while
+  // assembled_by is set; any other force evaluation clears it).
+  VecX p_assembled, v_assembled;
+  const void* assembled_by = nullptr;
+  long assemblies_skipped = 0;   ///< assemble() calls that found that state again: nothing to do
 };
 
 class Tissue {
@@ -108,7 +113,9 @@ class Tissue {
   /// its frame (modified Newton): the forces and b_p are always the current ones, so rest states
   /// and equilibria are those of the exact tangent; only the steps towards them differ. ws.A
   /// holds the factored matrix; ws.turn the largest element rotation the criterion found [rad];
-  /// ws.t_factor_ms is 0 when the factor was kept.
+  /// ws.t_factor_ms is 0 when the factor was kept. A call with the state (p, v bit for bit) and h
+  /// of the last one on this workspace, nothing else having touched it, does nothing: all of it
+  /// is already there.
   StatusReport assemble(const TissueState& s, double h, TissueWorkspace& ws) const;
   /// Static equilibrium under external grid-node forces f_ext (3G), Newton with K_p.
   StatusReport solve_static(TissueState& s, const VecX& f_ext, TissueWorkspace& ws,
@@ -123,6 +130,8 @@ class Tissue {
   /// written into ws.K_p) and f = the rotation part of the forces (compute_forces_stiffness then
   /// writes K_p and subtracts K_p d; assemble does both in its pass).
   void rotation_part(const TissueState& s, TissueWorkspace& ws) const;
+  /// assemble() completed for s: a call with the same state can return at once.
+  void remember_state(const TissueState& s, TissueWorkspace& ws) const;
 
   TissueParams params_;
   mapping::RegularGrid grid_W_;

@@ -103,14 +103,23 @@ void add_bench(CLI::App& app) {
     };
     const auto t0 = Clock::now();
     CoupledState s0 = initial_coupled_state(m->sys);
-    FrameWorkspace ws = make_frame_workspace(m->sys);
     const FactorKernel kernel = a->kernel == "cholmod" ? FactorKernel::cholmod : FactorKernel::supernodal;
-    ws.arm.chol.set_kernel(kernel);
-    ws.tissue.chol.set_kernel(kernel);
+    auto workspace = [&] {
+      FrameWorkspace w = make_frame_workspace(m->sys);
+      w.arm.chol.set_kernel(kernel);
+      w.tissue.chol.set_kernel(kernel);
+      return w;
+    };
+    // as the plan does it: a fresh workspace for each target's alignment (no factor carried over)
+    FrameWorkspace ws = workspace();
     run_insertion(*m, ps, s0, ws, opt, true);
+    long tissue_factorizations = ws.tissue.factorizations, tissue_skipped = ws.tissue.assemblies_skipped;
     for (int t = 0; t < static_cast<int>(m->targets.size()) && !stop.load(); ++t) {
       CoupledState s = s0;
+      ws = workspace();
       run_alignment(*m, ps, t, s, ws, opt, true);
+      tissue_factorizations += ws.tissue.factorizations;
+      tissue_skipped += ws.tissue.assemblies_skipped;
     }
     const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     nlohmann::json j;
@@ -124,8 +133,8 @@ void add_bench(CLI::App& app) {
     j["mean_frame_ms"] = frame.summary()["mean"];
     // how many frames factorized the tissue (it keeps its factor while its tangent is unchanged,
     // or turned less than patient.tangent_refresh_angle)
-    j["tissue_factorizations"] = ws.tissue.factorizations;
-    j["tissue_assemblies_skipped"] = ws.tissue.assemblies_skipped;  // unchanged state: nothing to do
+    j["tissue_factorizations"] = tissue_factorizations;
+    j["tissue_assemblies_skipped"] = tissue_skipped;  // unchanged state: nothing to do
     j["tangent_refresh_angle"] = m->tissue->params().tangent_refresh_angle;
     j["split_median_ms"] = {{"assembly", assembly.quantile(0.5)},
                             {"factorization", factor.quantile(0.5)},

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <atomic>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -80,7 +81,7 @@ struct CholmodSolver::Impl {
   cholmod_dense* E1 = nullptr;
   int n = -1;
   bool factorized = false;
-  long factorize_calls = 0;  // factorize() calls, successful or not (factorizations())
+  long factor_id = 0;  // factor_id(): of the last factorize() call, unique in the process (0: none)
   // columns of the forward solve Y = L⁻¹ P B kept by the last inverse_gram(_rows) (C, reached)
   // for the current factor; −1: none (any factorization or analysis drops it)
   Eigen::Index kept_cols = -1;
@@ -450,6 +451,14 @@ std::string CholmodSolver::kernel_name() const {
   return impl_->sn.uses_simd() ? "hyplan supernodal (avx2+fma)" : "hyplan supernodal (portable)";
 }
 
+namespace {
+// factor ids: one counter for every solver in the process, so an id never recurs
+long next_factor_id() {
+  static std::atomic<long> last{0};
+  return ++last;
+}
+}  // namespace
+
 StatusReport CholmodSolver::factorize(const SpMat& A) {
   Impl& m = *impl_;
   HYPLAN_DEMAND(m.L != nullptr);
@@ -458,7 +467,7 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
                                                             << A.rows() << "x" << A.cols());
   m.factorized = false;
   m.kept_cols = -1;
-  ++m.factorize_calls;
+  m.factor_id = next_factor_id();
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
   // one vectorized pass; the loop that names the entry only when there is one
@@ -707,7 +716,7 @@ const std::string& CholmodSolver::blas() { return blas_in_use(); }
 bool CholmodSolver::eliminates_last() const { return impl_->last_applied; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
-long CholmodSolver::factorizations() const { return impl_->factorize_calls; }
+long CholmodSolver::factor_id() const { return impl_->factor_id; }
 long CholmodSolver::factor_nonzeros() const {
   const Impl& m = *impl_;
   if (!m.L || !m.factorized) return 0;

@@ -1,6 +1,7 @@
 #include "hyplan/model/tissue.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 
@@ -9,7 +10,14 @@
 namespace hyplan {
 
 
-Tissue::Tissue(TissueParams params) : params_(std::move(params)) {
+namespace {
+std::uint64_t next_tissue_id() {
+  static std::atomic<std::uint64_t> last{0};
+  return ++last;
+}
+}  // namespace
+
+Tissue::Tissue(TissueParams params) : params_(std::move(params)), id_(next_tissue_id()) {
   params_.grid.validate();
   HYPLAN_THROW_UNLESS(std::isfinite(params_.bed_height),
                       "patient.bed_height: expected a finite value [m]");
@@ -149,7 +157,7 @@ void Tissue::compute_forces_stiffness(const TissueState& s, TissueWorkspace& ws)
 
 void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(s.p.size() == num_dofs(), "tissue state: expected " << num_dofs() << " values");
-  ws.assembled_by = nullptr;  // f, K_p and R change here
+  ws.assembled_for = 0;  // f, K_p and R change here
   ws.d = s.p - p_rest_;
   ws.f.setZero(num_dofs());
   elements_.clear(ws.blocks);
@@ -163,15 +171,15 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
 void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {
   ws.p_assembled = s.p;
   ws.v_assembled = s.v;
-  ws.assembled_by = this;
+  ws.assembled_for = id_;
 }
 
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(std::isfinite(h) && h > 0, "time_step: expected a finite value > 0 s, got " << h);
   HYPLAN_THROW_UNLESS(s.v.size() == num_dofs(), "tissue state: expected " << num_dofs() << " velocities");
   // the state of the last complete call, with its factor still in the solver: nothing changed
-  if (ws.assembled_by == this && ws.h == h && ws.factored_by == this && ws.chol.factorized() &&
-      ws.factor_id == ws.chol.factorizations() && ws.p_assembled.size() == s.p.size() &&
+  if (ws.assembled_for == id_ && ws.h == h && ws.factored_for == id_ && ws.chol.factorized() &&
+      ws.factor_id == ws.chol.factor_id() && ws.p_assembled.size() == s.p.size() &&
       ws.v_assembled.size() == s.v.size() && ws.p_assembled == s.p && ws.v_assembled == s.v) {
     ++ws.assemblies_skipped;
     ws.t_factor_ms = 0;
@@ -199,20 +207,21 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   double* kd = ws.Kd.data();
   double* y = ws.damping.data();
   // keep the factored A_p? (the tangent is a function of the element rotations, h and constants)
-  bool refresh = ws.factored_by != this || ws.h_factored != h || !ws.chol.factorized() ||
-                 ws.factor_id != ws.chol.factorizations() || ws.R_factored.size() != ws.R.size();
-  double min_trace = 3;  // min over elements of tr(R_factoredᵀ R) = 1 + 2 cos(turn); NaN sticks
+  bool refresh = ws.factored_for != id_ || ws.h_factored != h || !ws.chol.factorized() ||
+                 ws.factor_id != ws.chol.factor_id() || ws.R_factored.size() != ws.R.size();
+  double min_trace = 3;  // min over elements of tr(R_factoredᵀ R) = 1 + 2 cos(turn); NaN stays
   if (!refresh) {
     bool identical = true;
     for (size_t e = 0; e < ws.R.size(); ++e) {
       identical = identical && (ws.R[e].array() == ws.R_factored[e].array()).all();
       const double t = (ws.R[e].array() * ws.R_factored[e].array()).sum();
-      if (!(t >= min_trace)) min_trace = t;
+      if (!std::isnan(min_trace) && !(t >= min_trace)) min_trace = t;
     }
     const double angle = params_.tangent_refresh_angle;
     refresh = !identical && (angle <= 0 || !(min_trace >= 1 + 2 * std::cos(angle)));
   }
-  ws.turn = std::acos(std::clamp(0.5 * (min_trace - 1), -1.0, 1.0));
+  ws.turn = std::isnan(min_trace) ? min_trace : std::acos(std::clamp(0.5 * (min_trace - 1), -1.0, 1.0));
+  if (refresh) ws.factored_for = 0;  // A is overwritten below: no longer the factored matrix
   for (int j = 0; j < n; ++j) {
     const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
@@ -231,7 +240,6 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
     remember_state(s, ws);
     return {};
   }
-  ws.factored_by = nullptr;
   ++ws.factorizations;
   const auto t0 = std::chrono::steady_clock::now();
   StatusReport st = ws.chol.compute(ws.A);
@@ -241,8 +249,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
     return st;
   }
   ws.h_factored = h;
-  ws.factored_by = this;
-  ws.factor_id = ws.chol.factorizations();
+  ws.factored_for = id_;
+  ws.factor_id = ws.chol.factor_id();
   ws.R_factored = ws.R;
   remember_state(s, ws);
   return st;

@@ -76,6 +76,36 @@ TEST_P(CholmodSolverKernels, RefactorizeWithSamePatternNewValues) {
   }
 }
 
+// factor_id(): a new id with every factorize() (also a failing one), never one another solver had;
+// a changed kernel or constraint set drops the factor (factorized() false).
+TEST_P(CholmodSolverKernels, FactorIdsAreNewForEveryFactorization) {
+  std::mt19937 g(18);
+  const SpMat A = laplacian3d(4, 0.5, g);
+  CholmodSolver s = make(), t = make();
+  EXPECT_EQ(s.factor_id(), 0);
+  ASSERT_TRUE(s.compute(A).ok());
+  const long a = s.factor_id();
+  EXPECT_GT(a, 0);
+  ASSERT_TRUE(t.compute(A).ok());
+  EXPECT_NE(t.factor_id(), a);
+  ASSERT_TRUE(s.factorize(A).ok());  // the same values again: still another factorization
+  const long b = s.factor_id();
+  EXPECT_NE(b, a);
+  EXPECT_NE(b, t.factor_id());
+  SpMat bad = A;
+  bad.coeffRef(0, 0) = -1.0;
+  EXPECT_FALSE(s.factorize(bad).ok());
+  EXPECT_FALSE(s.factorized());
+  EXPECT_NE(s.factor_id(), b);
+  ASSERT_TRUE(s.factorize(A).ok());
+  ASSERT_TRUE(s.factorized());
+  s.set_kernel(GetParam() == FactorKernel::supernodal ? FactorKernel::cholmod : FactorKernel::supernodal);
+  EXPECT_FALSE(s.factorized());
+  ASSERT_TRUE(s.compute(A).ok());
+  s.set_eliminate_last({0, 1});
+  EXPECT_FALSE(s.factorized());
+}
+
 TEST_P(CholmodSolverKernels, ReportsNotPositiveDefinite) {
   std::mt19937 g(9);
   SpMat A = laplacian3d(4, 0.0, g);

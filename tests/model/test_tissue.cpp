@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <optional>
 #include <random>
 
 #include "hyplan/core/check.hpp"
@@ -215,15 +216,43 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 4);
   TissueState st = t.rest_state();
-  const long before = ws.chol.factorizations();
+  const long before = ws.chol.factor_id();
   t.solve_static(st, 1e-3 * VecX::Ones(t.num_dofs()), ws, 1);  // one Newton step: factorizes K_p
-  ASSERT_GT(ws.chol.factorizations(), before);
+  ASSERT_NE(ws.chol.factor_id(), before);
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 5);
   EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
   const Tissue t2(params(2e3));
   ASSERT_TRUE(t2.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 6);
+}
+
+// A workspace outliving its Tissue, used with another one built in the same place (same grid,
+// same rest rotations, other material): nothing of the first is kept; a copy is the same model.
+TEST(TissueFactor, AnotherTissueInTheSamePlaceGetsItsOwnFactor) {
+  std::optional<Tissue> t;
+  t.emplace(params(1e3));
+  TissueWorkspace ws = t->make_workspace();
+  const TissueState s = t->rest_state();
+  const TissueState d = displaced_state(*t, 1e-3, 21);
+  ASSERT_TRUE(t->assemble(d, 0.01, ws).ok());
+  const std::uint64_t first = t->id();
+  t.emplace(params(1e6));  // the same address
+  EXPECT_NE(t->id(), first);
+  for (const TissueState& st : {d, s}) {
+    ASSERT_TRUE(t->assemble(st, 0.01, ws).ok());
+    TissueWorkspace fresh = t->make_workspace();
+    ASSERT_TRUE(t->assemble(st, 0.01, fresh).ok());
+    EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
+    EXPECT_EQ(ws.b, fresh.b);
+    EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+  }
+  EXPECT_EQ(ws.factorizations, 3);
+  EXPECT_EQ(ws.assemblies_skipped, 0);
+  const Tissue copy = *t;  // the same model: its workspace state carries over
+  EXPECT_EQ(copy.id(), t->id());
+  ASSERT_TRUE(copy.assemble(s, 0.01, ws).ok());
+  EXPECT_EQ(ws.assemblies_skipped, 1);
 }
 
 TEST(TissueFactor, RefreshAngleKeepsTheLastFactoredTangent) {

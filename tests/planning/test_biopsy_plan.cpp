@@ -4,6 +4,7 @@
 // withdrawal rule on a probe whose needle guide cannot reach the targets from inside.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "hyplan/scene/scene_build.hpp"
@@ -66,6 +67,7 @@ TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
   const PlanRun exact = run_default();
   const PlanRun kept = run_default({"patient.tangent_refresh_angle=0.05"});
   ASSERT_EQ(kept.report.targets.size(), exact.report.targets.size());
+  double max_d = 0;
   for (size_t i = 0; i < exact.report.targets.size(); ++i) {
     const TargetReport &a = exact.report.targets[i], &b = kept.report.targets[i];
     SCOPED_TRACE(a.name);
@@ -77,7 +79,9 @@ TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
     std::printf("  %s: entry points %.2e m apart, alignment %.3e / %.3e m\n", a.name.c_str(), d,
                 a.alignment_error, b.alignment_error);
     EXPECT_LE(d, 1e-5);
+    max_d = std::max(max_d, d);
   }
+  EXPECT_GT(max_d, 0.0);  // the option took effect: other steps, the same result
 }
 
 // A 15° guide (the earlier default) reaches the anterior targets only with the tip pulled back to

@@ -19,13 +19,14 @@ struct Setup {
 // arm5 at zero joints holds the probe horizontally along +x; its base is placed so that the probe
 // spans x ∈ [-0.1, 0.1] at z = 0. A tissue block below, with a flat wall mesh 2 mm under the
 // probe's surface (normals up, toward the probe).
-std::unique_ptr<Setup> make_setup(int layers = 11, int per_layer = 16) {
+std::unique_ptr<Setup> make_setup(int layers = 11, int per_layer = 16, double shoulder = 0.0) {
   auto st = std::make_unique<Setup>();
   HybridArmParams ap;
   ap.chain = kinematics::load_serial_chain(std::string(HYPLAN_SOURCE_DIR) + "/data/robots/arm5.urdf",
                                            "base_link", "tool0");
   ap.X_WB = SE3(Eigen::Translation3d(-0.5692 - 0.06 - 0.1, 0, -0.514159));
   ap.q0 = VecX::Zero(5);
+  ap.q0(1) = shoulder;  // < 0 raises the probe
   ap.cylinder = {0.03, 0.06, layers, per_layer};
   ap.fem.damping = {0.1, 0.01};
   st->arm = std::make_unique<HybridArm>(ap);
@@ -208,4 +209,41 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
   std::printf("  static solve with the same wall displacement: reaction sum %.4f N (dynamic %.4f N)\n",
               mu.sum(), lam_sum);
   EXPECT_NEAR(mu.sum(), lam_sum, 0.02 * lam_sum);
+}
+
+// The tissue keeps its factor across frames while its tangent is unchanged (Tissue::assemble,
+// exact by construction): the probe starting raised (shoulder −0.008 rad), lowered onto the wall
+// over 60 frames and held, 150 frames (the first 15 without contact force),
+// against the same frames with the kept factor and state forgotten before every frame — the
+// states are the same bit for bit, and the kept run factorized the tissue fewer times (the frames
+// before the contact).
+TEST(ContactFrame, KeptTissueFactorGivesTheSameFramesBitForBit) {
+  auto st = make_setup(4, 9, -0.008);
+  CoupledState a = initial_coupled_state(st->sys), b = a;
+  FrameWorkspace wa = make_frame_workspace(st->sys), wb = make_frame_workspace(st->sys);
+  FrameSettings set;
+  VecX q = a.arm.q_r;
+  int contact_frames = 0;
+  for (int frame = 0; frame < 150; ++frame) {
+    if (frame < 60) q(1) += 0.02 / 60;
+    set.q_target = q;
+    wb.tissue.factored_for = 0;  // as if every frame were the first
+    wb.tissue.assembled_for = 0;
+    const FrameReport ra = step_frame(st->sys, a, set, EffectorTask{}, wa);
+    const FrameReport rb = step_frame(st->sys, b, set, EffectorTask{}, wb);
+    ASSERT_TRUE(ra.status.ok() && rb.status.ok()) << "frame " << frame;
+    ASSERT_EQ(ra.num_contacts, rb.num_contacts) << "frame " << frame;
+    ASSERT_EQ(a.arm.q_r, b.arm.q_r) << "frame " << frame;
+    ASSERT_EQ(a.tissue.p, b.tissue.p) << "frame " << frame;
+    ASSERT_EQ(a.tissue.v, b.tissue.v) << "frame " << frame;
+    ASSERT_EQ(a.lambda_c, b.lambda_c) << "frame " << frame;
+    contact_frames += a.lambda_c.size() > 0 && a.lambda_c.sum() > 0;
+  }
+  std::printf("  %d frames with contact force; tissue factorizations %ld kept vs %ld forgotten, %ld "
+              "assemblies skipped\n",
+              contact_frames, wa.tissue.factorizations, wb.tissue.factorizations, wa.tissue.assemblies_skipped);
+  EXPECT_GT(contact_frames, 30);
+  EXPECT_EQ(wb.tissue.factorizations, 150);
+  EXPECT_LT(wa.tissue.factorizations, wb.tissue.factorizations - 10);
+  EXPECT_GT(wa.tissue.assemblies_skipped, 0);
 }

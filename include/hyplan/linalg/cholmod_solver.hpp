@@ -98,10 +98,11 @@ class CholmodSolver {
   int rows() const;
   bool analyzed() const;
   bool factorized() const;
-  /// factorize() calls so far, successful or not (compute() counts when it factorizes): while this
-  /// and factorized() are unchanged, the factor is the one a caller made (Tissue::assemble keeps
-  /// its factor across frames by it).
-  long factorizations() const;
+  /// An id of the current factor: every factorize() call (successful or not; compute() when it
+  /// factorizes) takes a new one, unique among all solvers of the process (0 before the first).
+  /// While it and factorized() are unchanged, the factor is the one a caller made (Tissue::assemble
+  /// keeps its factor across frames by it).
+  long factor_id() const;
   /// Whether the factor is supernodal: always with FactorKernel::supernodal; with
   /// FactorKernel::cholmod when CHOLMOD's analysis chose its supernodal path (dense enough factors).
   bool supernodal() const;

@@ -13,6 +13,7 @@
 /// with f the grid and organ elastic forces plus the spring forces. Everything is in the world
 /// frame W: the patient frame P is shifted by the bed height along z before building.
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -69,16 +70,17 @@ struct TissueWorkspace {
   std::vector<Mat3> R;           ///< element rotations of the last force evaluation (scratch)
   std::vector<Mat3> R_factored;  ///< element rotations of the factored A_p
   double h_factored = 0;
-  const void* factored_by = nullptr;  ///< the Tissue whose assemble() made the factor
-  long factor_id = -1;           ///< chol.factorizations() after A_p was factored
+  std::uint64_t factored_for = 0;  ///< Tissue::id() of the factored A_p (0: none)
+  long factor_id = -1;           ///< chol.factor_id() after A_p was factored
   long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
   /// The last assemble()'s criterion: the largest element rotation between its state and the
-  /// factor it found [rad] (0 when there was none to compare with).
+  /// factor it found [rad] (0 when it had none to compare with: first call, another h, the
+  /// solver factorized something else).
   double turn = 0;
   // The state of the last complete assemble() (its f, K_p, b and factor are still in place while
-  // assembled_by is set; any other force evaluation clears it).
+  // assembled_for is set; any other force evaluation clears it).
   VecX p_assembled, v_assembled;
-  const void* assembled_by = nullptr;
+  std::uint64_t assembled_for = 0;  ///< Tissue::id() (0: none)
   long assemblies_skipped = 0;   ///< assemble() calls that found that state again: nothing to do
 };
 
@@ -87,6 +89,9 @@ class Tissue {
   explicit Tissue(TissueParams params);
 
   const TissueParams& params() const { return params_; }
+  /// Unique in the process for every constructed Tissue (copies share it: they are the same
+  /// model); a workspace's kept factor and state are tied to it.
+  std::uint64_t id() const { return id_; }
   /// The grid in W (origin shifted by the bed height).
   const mapping::RegularGrid& grid_W() const { return grid_W_; }
   const FemModel& grid_fem() const { return grid_fem_; }
@@ -134,6 +139,7 @@ class Tissue {
   void remember_state(const TissueState& s, TissueWorkspace& ws) const;
 
   TissueParams params_;
+  std::uint64_t id_ = 0;
   mapping::RegularGrid grid_W_;
   FemModel grid_fem_;
   HexAssembler grid_assembler_;

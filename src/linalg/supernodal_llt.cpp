@@ -52,7 +52,7 @@ void sub_product(MC&& C, const MA& A, const MB& B) {
 // C −= A B' with AVX2 + FMA, for the x86-64 processors that have them (checked at run time; the
 // rest of the build targets baseline x86-64). A: m × k column-major (leading dimension lda), B':
 // k × n with entry (p, j) at B[p·bp + j·bj] (B' = Bᵀ of a column-major B: bp = ldb, bj = 1;
-// B' = B: bp = 1, bj = ldb), C: m × n column-major. Register tiles of 8 rows × 4 columns of C;
+// B' = B: bp = 1, bj = ldb), C: m × n column-major. Register tiles of 8 rows × 6 columns of C, then 4, then 1;
 // the depth in chunks of 256 so that a tile's rows of A and B stay in L1. With `lower` only C's
 // lower trapezoid is needed (rows ≥ column in the top n × n square): tiles wholly above the
 // diagonal are skipped, the others are computed in full (entries above the diagonal included,

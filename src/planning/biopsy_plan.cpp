@@ -66,6 +66,7 @@ void record(StepReport& r, const FrameReport& f, double ms) {
   r.mean_constraints += (f.num_actuators + f.num_contacts + f.num_effector_rows - r.mean_constraints) / r.frames;
   r.qp_iterations += f.solver_iterations;
   r.pivots += f.pivots;
+  r.tissue_factorizations += f.tissue_factorized ? 1 : 0;
   r.solver_statuses[f.solver_status] += 1;
   r.frame_ms.push_back(ms);
 }
@@ -468,6 +469,7 @@ json step_json(const StepReport& s) {
   j["mean_constraints"] = s.mean_constraints;
   j["qp_iterations"] = s.qp_iterations;
   j["pivots"] = s.pivots;
+  j["tissue_factorizations"] = s.tissue_factorizations;
   j["solver_statuses"] = s.solver_statuses;
   return j;
 }

@@ -337,7 +337,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   // 1-2. assembly, factorization, free motion
   auto t0 = Clock::now();
   rep.status = arm.assemble(s.arm, h, ws.arm);
+  const long tissue_factorizations = ws.tissue.factorizations;
   if (rep.status.ok()) rep.status = tissue.assemble(s.tissue, h, ws.tissue);
+  rep.tissue_factorized = ws.tissue.factorizations != tissue_factorizations;
   rep.t_assembly_ms = ms_since(t0);
   rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
   if (!rep.status.ok()) return rep;

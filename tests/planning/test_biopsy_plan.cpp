@@ -33,6 +33,9 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
   EXPECT_TRUE(r.complete);
   EXPECT_EQ(r.insertion.status, "converged");
   EXPECT_LE(r.insertion.final_error, 1e-3);
+  // the probe meets no wall force while inserted: the tissue stays at rest, its one factor is kept
+  EXPECT_EQ(r.insertion.max_contact_force_sum, 0.0);
+  EXPECT_EQ(r.insertion.tissue_factorizations, 1);
   ASSERT_EQ(r.targets.size(), 4u);
   for (const TargetReport& t : r.targets) {
     std::printf("  %s: %s, alignment %.3e m, miss %.3e m, depth %.4f m, bed %+.4f m, max sum F %.4f N,"
@@ -80,6 +83,10 @@ TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
                 a.alignment_error, b.alignment_error);
     EXPECT_LE(d, 1e-5);
     max_d = std::max(max_d, d);
+    std::printf("     tissue factorizations over %d / %d alignment frames: %d exact, %d kept\n",
+                a.alignment.frames, b.alignment.frames, a.alignment.tissue_factorizations,
+                b.alignment.tissue_factorizations);
+    EXPECT_LT(b.alignment.tissue_factorizations, a.alignment.tissue_factorizations / 2);
   }
   EXPECT_GT(max_d, 0.0);  // the option took effect: other steps, the same result
 }

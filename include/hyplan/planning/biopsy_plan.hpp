@@ -102,6 +102,7 @@ struct StepReport {
   /// measured from that waypoint [m] (negative: deeper than the waypoint).
   double max_withdrawal = 0;
   int qp_iterations = 0, pivots = 0;
+  int tissue_factorizations = 0;  ///< frames that factorized the tissue (the others kept its factor)
   std::map<std::string, int> solver_statuses;  ///< QPCC stop reasons counted over the frames
   std::vector<double> frame_ms;  ///< wall time per frame (timing only)
 };

@@ -164,6 +164,16 @@ VecX factor_solve(TissueWorkspace& ws) {
   ws.chol.solve(ws.b, x);
   return x;
 }
+// ws, after assemble(st, h), holds bit for bit what a fresh workspace's assemble(st, h) makes
+void expect_like_fresh(const Tissue& t, const TissueState& st, double h, TissueWorkspace& ws) {
+  TissueWorkspace fresh = t.make_workspace();
+  ASSERT_TRUE(t.assemble(st, h, fresh).ok());
+  EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
+  EXPECT_EQ(MatX(ws.K_p), MatX(fresh.K_p));
+  EXPECT_EQ(ws.b, fresh.b);
+  EXPECT_EQ(ws.f, fresh.f);
+  EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+}
 }  // namespace
 
 TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
@@ -197,17 +207,10 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 2);
   EXPECT_EQ(ws.assemblies_skipped, 1);
-  TissueWorkspace fresh = t.make_workspace();
-  ASSERT_TRUE(t.assemble(d, h, fresh).ok());
-  EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
-  EXPECT_EQ(MatX(ws.K_p), MatX(fresh.K_p));
-  EXPECT_EQ(ws.b, fresh.b);
-  EXPECT_EQ(ws.f, fresh.f);
-  EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+  expect_like_fresh(t, d, h, ws);
   ASSERT_TRUE(t.assemble(d, h, ws).ok());  // and once more: skipped, the same
   EXPECT_EQ(ws.assemblies_skipped, 2);
-  EXPECT_EQ(ws.b, fresh.b);
-  EXPECT_EQ(ws.f, fresh.f);
+  expect_like_fresh(t, d, h, ws);
 
   // another h, or another factorization in the same solver (solve_static factorizes K_p), or
   // another tissue's workspace: factorized again
@@ -221,7 +224,7 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   ASSERT_NE(ws.chol.factor_id(), before);
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 5);
-  EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+  expect_like_fresh(t, d, h, ws);
   const Tissue t2(params(2e3));
   ASSERT_TRUE(t2.assemble(d, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 6);
@@ -241,11 +244,7 @@ TEST(TissueFactor, AnotherTissueInTheSamePlaceGetsItsOwnFactor) {
   EXPECT_NE(t->id(), first);
   for (const TissueState& st : {d, s}) {
     ASSERT_TRUE(t->assemble(st, 0.01, ws).ok());
-    TissueWorkspace fresh = t->make_workspace();
-    ASSERT_TRUE(t->assemble(st, 0.01, fresh).ok());
-    EXPECT_EQ(MatX(ws.A), MatX(fresh.A));
-    EXPECT_EQ(ws.b, fresh.b);
-    EXPECT_EQ(factor_solve(ws), factor_solve(fresh));
+    expect_like_fresh(*t, st, 0.01, ws);
   }
   EXPECT_EQ(ws.factorizations, 3);
   EXPECT_EQ(ws.assemblies_skipped, 0);
@@ -295,9 +294,7 @@ TEST(TissueFactor, RefreshAngleKeepsTheLastFactoredTangent) {
   ASSERT_TRUE(t.assemble(s2, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 2);
   EXPECT_GT(ws.turn, 0.05);
-  TissueWorkspace fresh2 = t.make_workspace();
-  ASSERT_TRUE(t.assemble(s2, h, fresh2).ok());
-  EXPECT_EQ(MatX(ws.A), MatX(fresh2.A));
+  expect_like_fresh(t, s2, h, ws);
 }
 
 TEST(TissueFactor, StepsWithAKeptTangentComeToTheStaticEquilibrium) {

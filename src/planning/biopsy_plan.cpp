@@ -292,7 +292,10 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
     t.cause = t.insertion.cause;
     return t;
   }
-  t.alignment = run_alignment(*m, s, target, st, ws, o, false);
+  // a fresh workspace for the alignment, as the nominal run gives each target (with a tangent
+  // refresh angle the kept tissue factor would otherwise carry over from the insertion)
+  FrameWorkspace tws = make_frame_workspace(m->sys);
+  t.alignment = run_alignment(*m, s, target, st, tws, o, false);
   t.alignment_error = t.alignment.final_error;
   if (t.alignment.status == "failed" || t.alignment.status == "interrupted") {
     t.status = t.alignment.status == "failed" ? "failed" : "interrupted";

@@ -92,6 +92,11 @@ TEST_P(CholmodSolverKernels, FactorIdsAreNewForEveryFactorization) {
   const long b = s.factor_id();
   EXPECT_NE(b, a);
   EXPECT_NE(b, t.factor_id());
+  const VecX x = s.solve(VecX::Ones(A.rows()));  // solves leave the factor as it is
+  MatX G(2, 2);
+  s.inverse_gram(MatX::Ones(A.rows(), 2), G);
+  EXPECT_EQ(s.factor_id(), b);
+  EXPECT_TRUE(x.allFinite());
   SpMat bad = A;
   bad.coeffRef(0, 0) = -1.0;
   EXPECT_FALSE(s.factorize(bad).ok());

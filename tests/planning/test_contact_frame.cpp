@@ -213,7 +213,9 @@ TEST(ContactFrame, ProbePushedIntoTheWallRespectsSignoriniAndMatchesAStaticSolve
 
 // The tissue keeps its factor across frames while its tangent is unchanged (Tissue::assemble,
 // exact by construction): the probe starting raised (shoulder −0.008 rad), lowered onto the wall
-// over 60 frames and held, 150 frames (the first 15 without contact force),
+// over 60 frames and held, 150 frames (the first 15 without contact force: the tissue at rest,
+// its assemble returns at once; every frame after moves it and factorizes — the kept factor with
+// a recomputed state is TissueFactor.KeptExactlyWhileTheTangentIsUnchanged's case),
 // against the same frames with the kept factor and state forgotten before every frame — the
 // states are the same bit for bit, and the kept run factorized the tissue fewer times (the frames
 // before the contact).
@@ -244,6 +246,7 @@ TEST(ContactFrame, KeptTissueFactorGivesTheSameFramesBitForBit) {
               contact_frames, wa.tissue.factorizations, wb.tissue.factorizations, wa.tissue.assemblies_skipped);
   EXPECT_GT(contact_frames, 30);
   EXPECT_EQ(wb.tissue.factorizations, 150);
-  EXPECT_LT(wa.tissue.factorizations, wb.tissue.factorizations - 10);
-  EXPECT_GT(wa.tissue.assemblies_skipped, 0);
+  EXPECT_GE(wa.tissue.assemblies_skipped, 10);
+  EXPECT_EQ(wa.tissue.factorizations + wa.tissue.assemblies_skipped, 150);
+  EXPECT_EQ(wb.tissue.assemblies_skipped, 0);
 }

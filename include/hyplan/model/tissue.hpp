@@ -65,8 +65,8 @@ struct TissueWorkspace {
   CholmodSolver chol;
   double h = 0;
   double t_factor_ms = 0;       ///< wall time of the last numeric factorization
-  // The factored A_p (assemble): the rotations and h it was made with, and chol's factorization
-  // count right after (another factorization of chol, e.g. by solve_static, replaces it).
+  // The factored A_p (assemble): the rotations and h it was made with, the Tissue's id and chol's
+  // factor_id() right after (another factorization of chol, e.g. by solve_static, replaces it).
   std::vector<Mat3> R;           ///< element rotations of the last force evaluation (scratch)
   std::vector<Mat3> R_factored;  ///< element rotations of the factored A_p
   double h_factored = 0;
@@ -75,7 +75,8 @@ struct TissueWorkspace {
   long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
   /// The last assemble()'s criterion: the largest element rotation between its state and the
   /// factor it found [rad] (0 when it had none to compare with: first call, another h, the
-  /// solver factorized something else).
+  /// solver factorized something else; a call that returned at once leaves it as it was — the
+  /// same state and factor).
   double turn = 0;
   // The state of the last complete assemble() (its f, K_p, b and factor are still in place while
   // assembled_for is set; any other force evaluation clears it).

@@ -113,7 +113,7 @@ struct FrameReport {
   std::string solver_status;     ///< GsStatus / QpccStop text
   int solver_iterations = 0;     ///< GS sweeps, or QP iterations of the QPCC
   int pivots = 0;
-  bool tissue_factorized = false;  ///< A_p was factorized in this frame (Tissue::assemble keeps it otherwise)
+  bool tissue_factorized = false;  ///< this frame factorized A_p, or tried to (a failure is `status`); Tissue::assemble keeps it otherwise
   double gs_residual = 0;
   bool goal_reached = false;     ///< QPCC: objective reached ~0
   /// 0: contacts solved as δ_c ≥ 0; 1: existing penetration only held, not removed; 2: free-motion

@@ -168,6 +168,11 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
   for (size_t k = 0; k < spring_slots_.size(); ++k) ws.blocks[static_cast<size_t>(src[spring_slots_[k]])] += params_.spring_stiffness;
 }
 
+bool Tissue::holds_factor(const TissueWorkspace& ws, double h) const {
+  return ws.factored_for == id_ && ws.h_factored == h && ws.chol.factorized() &&
+         ws.factor_id == ws.chol.factor_id();
+}
+
 void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {
   ws.p_assembled = s.p;
   ws.v_assembled = s.v;
@@ -177,10 +182,10 @@ void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {
 StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& ws) const {
   HYPLAN_THROW_UNLESS(std::isfinite(h) && h > 0, "time_step: expected a finite value > 0 s, got " << h);
   HYPLAN_THROW_UNLESS(s.v.size() == num_dofs(), "tissue state: expected " << num_dofs() << " velocities");
-  // the state of the last complete call, with its factor still in the solver: nothing changed
-  if (ws.assembled_for == id_ && ws.h == h && ws.factored_for == id_ && ws.chol.factorized() &&
-      ws.factor_id == ws.chol.factor_id() && ws.p_assembled.size() == s.p.size() &&
-      ws.v_assembled.size() == s.v.size() && ws.p_assembled == s.p && ws.v_assembled == s.v) {
+  // the state of the last complete call (made with the factor, hence with its h), the factor still
+  // in the solver: nothing changed
+  if (ws.assembled_for == id_ && holds_factor(ws, h) && ws.p_assembled.size() == s.p.size() &&
+      ws.p_assembled == s.p && ws.v_assembled == s.v) {
     ++ws.assemblies_skipped;
     ws.t_factor_ms = 0;
     return {};
@@ -207,8 +212,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   double* kd = ws.Kd.data();
   double* y = ws.damping.data();
   // keep the factored A_p? (the tangent is a function of the element rotations, h and constants)
-  bool refresh = ws.factored_for != id_ || ws.h_factored != h || !ws.chol.factorized() ||
-                 ws.factor_id != ws.chol.factor_id() || ws.R_factored.size() != ws.R.size();
+  bool refresh = !holds_factor(ws, h) || ws.R_factored.size() != ws.R.size();
   double min_trace = 3;  // min over elements of tr(R_factoredᵀ R) = 1 + 2 cos(turn); NaN stays
   if (!refresh) {
     bool identical = true;

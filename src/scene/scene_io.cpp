@@ -613,7 +613,7 @@ PatientSpec read_patient(const Ctx& c, const YAML::Node& n) {
       m.number("prostate_voxel_size", p.prostate_voxel_size, kPositive, "a number > 0 m");
   p.tangent_refresh_angle = m.number(
       "tangent_refresh_angle", p.tangent_refresh_angle,
-      [](double v) { return v >= 0 && v < 3.141592653589793; }, "a number in [0, pi) rad");
+      [](double v) { return v >= 0 && v < std::numbers::pi; }, "a number in [0, pi) rad");
 
   // bed
   p.bed_height = m.number("bed_height", p.bed_height, any_finite, "a finite number [m]");

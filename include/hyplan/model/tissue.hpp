@@ -136,6 +136,8 @@ class Tissue {
   /// written into ws.K_p) and f = the rotation part of the forces (compute_forces_stiffness then
   /// writes K_p and subtracts K_p d; assemble does both in its pass).
   void rotation_part(const TissueState& s, TissueWorkspace& ws) const;
+  /// ws.chol holds the factor of A_p that assemble() made with this h for this tissue.
+  bool holds_factor(const TissueWorkspace& ws, double h) const;
   /// assemble() completed for s: a call with the same state can return at once.
   void remember_state(const TissueState& s, TissueWorkspace& ws) const;
 

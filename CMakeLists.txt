@@ -13,6 +13,8 @@ option(BUILD_SHARED_LIBS "Build hyplan as a shared library" ON)
 option(HYPLAN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HYPLAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
 
+option(HYPLAN_PCH "Precompile the heavy outside headers (Eigen, GoogleTest, JSON, CLI11) once per target kind" ON)
+
 option(HYPLAN_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(HYPLAN_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang; implies the sanitizers)" OFF)
 
@@ -72,6 +74,12 @@ target_link_libraries(hyplan
           nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hyplan SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_options(hyplan PRIVATE -Wall -Wextra)
+# Precompiled headers: only outside headers that every build needs anyway, so a missing include in a
+# hyplan source still fails a build without them (the sanitized build of scripts/test_sanitized.sh).
+set(HYPLAN_PCH_HEADERS <Eigen/Dense> <Eigen/SparseCore> <algorithm> <cmath> <memory> <string> <vector>)
+if(HYPLAN_PCH)
+  target_precompile_headers(hyplan PRIVATE ${HYPLAN_PCH_HEADERS})
+endif()
 set_target_properties(hyplan PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 # --- the CLI ---------------------------------------------------------------------------------
@@ -82,6 +90,9 @@ set_target_properties(hyplan_cli PROPERTIES OUTPUT_NAME hyplan
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(hyplan_cli PRIVATE hyplan CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(hyplan_cli PRIVATE -Wall -Wextra)
+if(HYPLAN_PCH)
+  target_precompile_headers(hyplan_cli PRIVATE ${HYPLAN_PCH_HEADERS} <CLI/CLI.hpp> <nlohmann/json.hpp>)
+endif()
 
 # --- install and package config --------------------------------------------------------------
 install(TARGETS hyplan EXPORT hyplanTargets

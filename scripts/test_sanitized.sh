@@ -16,7 +16,7 @@ generator_in_cache=$(grep -s '^CMAKE_GENERATOR:' "$BUILD_DIR/CMakeCache.txt" | c
 [ -n "$generator_in_cache" ] && generator=(-G "$generator_in_cache")
 cmake -S "$here" -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DCMAKE_UNITY_BUILD=ON \
-  -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
+  -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 -DHYPLAN_PCH=OFF -DHYPLAN_SANITIZE=ON -DHYPLAN_BUILD_BENCHMARKS=OFF >/dev/null
 start=$(date +%s)
 targets=()
 for t in ${ASAN_TARGETS:-}; do targets+=(--target "$t"); done

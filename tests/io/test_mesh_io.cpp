@@ -258,7 +258,7 @@ TEST(MeshIo, PlyBodiesAreCheckedAgainstTheirHeader) {
       put(&n, 1);
       for (int i : t) put(&i, 4);
     }
-    body.resize(body.size() - drop);
+    body.erase(body.end() - static_cast<std::ptrdiff_t>(drop), body.end());  // (resize: a false gcc 12 -Wstringop-overflow)
     const fs::path p = scratch_dir("io") / (std::string(big ? "big" : "little") + std::to_string(drop) + ".ply");
     std::ofstream os(p, std::ios::binary);
     os << "ply\nformat " << (big ? "binary_big_endian" : "binary_little_endian")

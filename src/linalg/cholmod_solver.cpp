@@ -448,7 +448,8 @@ FactorKernel CholmodSolver::kernel() const { return impl_->kernel; }
 
 std::string CholmodSolver::kernel_name() const {
   if (!impl_->own()) return "cholmod";
-  return impl_->sn.uses_simd() ? "hyplan supernodal (avx2+fma)" : "hyplan supernodal (portable)";
+  if (!impl_->sn.uses_simd()) return "hyplan supernodal (portable)";
+  return impl_->sn.uses_wide() ? "hyplan supernodal (avx2+fma, avx512f tiles)" : "hyplan supernodal (avx2+fma)";
 }
 
 namespace {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 
 #if defined(__x86_64__)
@@ -58,6 +59,9 @@ void sub_product(MC&& C, const MA& A, const MB& B) {
 // diagonal are skipped, the others are computed in full (entries above the diagonal included,
 // which no caller reads).
 constexpr Index kDepthChunk = 256;
+// products of fewer rows stay with sub_avx2 in kernel level 2 (measured on the ×1 and ×8 tissue
+// factorizations: below ~128 rows the 16-row tiles gain nothing and the AVX2 tail dominates)
+constexpr Index kWideRows = 128;
 
 // A tile of C (`rows` ≤ 8 rows × NR columns) −= A B' over depth kc ≤ kDepthChunk (Overwrite:
 // C = −A B', C not read). A partial tile (rows < 8) runs on zero-padded local copies of its rows
@@ -145,17 +149,73 @@ __attribute__((target("avx2,fma"))) void sub_avx2(Index m, Index n, Index k, con
         tile_sub<1>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
   }
 }
+
+// The same product with AVX-512F register tiles of 16 rows × 8 columns (16 accumulators): on
+// processors whose 512-bit FMA units run at full width (AMD Zen 5) twice the work per
+// instruction. Every entry of C is the same chain of fused multiply-adds over the same depth
+// chunks as in sub_avx2 (C −= Σ_p a_ip b_pj, summed from p = 0 in each chunk of kDepthChunk), so
+// the two kernels give identical bits; the tiling only changes which entries are computed
+// together. The last m mod 16 rows are sub_avx2's 8-row and partial tiles.
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double* A, Index lda, const double* B,
+                                                          Index bp, Index bj, double* C, Index ldc, bool overwrite) {
+  __m512d lo[NR], hi[NR];
+  for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm512_setzero_pd();
+  for (Index p = 0; p < kc; ++p) {
+    const __m512d a0 = _mm512_loadu_pd(A + p * lda), a1 = _mm512_loadu_pd(A + p * lda + 8);
+    const double* b = B + p * bp;
+    for (int j = 0; j < NR; ++j) {
+      const __m512d bv = _mm512_set1_pd(b[j * bj]);
+      lo[j] = _mm512_fmadd_pd(a0, bv, lo[j]);
+      hi[j] = _mm512_fmadd_pd(a1, bv, hi[j]);
+    }
+  }
+  for (int j = 0; j < NR; ++j) {
+    double* c = C + j * ldc;
+    const __m512d c0 = overwrite ? _mm512_setzero_pd() : _mm512_loadu_pd(c);
+    const __m512d c1 = overwrite ? _mm512_setzero_pd() : _mm512_loadu_pd(c + 8);
+    _mm512_storeu_pd(c, _mm512_sub_pd(c0, lo[j]));
+    _mm512_storeu_pd(c + 8, _mm512_sub_pd(c1, hi[j]));
+  }
+}
+
+__attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, Index k, const double* A, Index lda,
+                                                             const double* B, Index bp, Index bj, double* C,
+                                                             Index ldc, bool lower, bool overwrite = false) {
+  const Index m16 = m / 16 * 16, m8 = m / 8 * 8, tail = m - m8;
+  alignas(32) double packed[8 * kDepthChunk];  // the partial row tile's rows of A, zero-padded
+  for (Index p0 = 0; p0 < k; p0 += kDepthChunk) {
+    const Index kc = std::min(kDepthChunk, k - p0);
+    const double* Ak = A + p0 * lda;
+    const double* Bk = B + p0 * bp;
+    const bool ow = overwrite && p0 == 0;  // later depth chunks accumulate
+    if (tail > 0)
+      for (Index p = 0; p < kc; ++p)
+        for (Index i = 0; i < 8; ++i) packed[8 * p + i] = i < tail ? Ak[m8 + i + p * lda] : 0.0;
+    auto columns = [&]<int NR>(Index j) {
+      for (Index i = lower ? j / 16 * 16 : 0; i < m16; i += 16)
+        tile16_sub<NR>(kc, Ak + i, lda, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
+      for (Index i = std::max(m16, lower ? j / 8 * 8 : 0); i < m; i += 8)
+        tile_sub<NR>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + j * bj, bp, bj, C + i + j * ldc, ldc,
+                     ow);
+    };
+    Index j = 0;
+    for (; j + 8 <= n; j += 8) columns.template operator()<8>(j);
+    for (; j + 4 <= n; j += 4) columns.template operator()<4>(j);
+    for (; j < n; ++j) columns.template operator()<1>(j);
+  }
+}
 #endif
 
 // C −= A Bᵀ where only C's lower trapezoid is needed (see sub_avx2); A: m × k, B: n × k.
 // overwrite: C = −A Bᵀ (C's old values are not read).
 template <class MC, class MA, class MB>
-void sub_abt_lower(MC&& C, const MA& A, const MB& B, bool simd, bool overwrite = false) {
+void sub_abt_lower(MC&& C, const MA& A, const MB& B, int simd, bool overwrite = false) {
   const Index m = A.rows(), k = A.cols(), n = B.rows();
 #if HYPLAN_SUPERNODAL_AVX2
   if (simd && m > 0 && n > 0 && k > 0) {
-    sub_avx2(m, n, k, A.data(), A.outerStride(), B.data(), B.outerStride(), 1, C.data(), C.outerStride(), true,
-             overwrite);
+    (simd >= 2 && m >= kWideRows ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), B.outerStride(), 1,
+                                           C.data(), C.outerStride(), true, overwrite);
     return;
   }
 #endif
@@ -166,12 +226,12 @@ void sub_abt_lower(MC&& C, const MA& A, const MB& B, bool simd, bool overwrite =
 
 // C −= A B (A: m × k, B: k × n, both column-major blocks); overwrite: C = −A B.
 template <class MC, class MA, class MB>
-void sub_ab(MC&& C, const MA& A, const MB& B, bool simd, bool overwrite = false) {
+void sub_ab(MC&& C, const MA& A, const MB& B, int simd, bool overwrite = false) {
   const Index m = A.rows(), k = A.cols(), n = B.cols();
 #if HYPLAN_SUPERNODAL_AVX2
   if (simd && m > 0 && n > 0 && k > 0) {
-    sub_avx2(m, n, k, A.data(), A.outerStride(), B.data(), 1, B.outerStride(), C.data(), C.outerStride(), false,
-             overwrite);
+    (simd >= 2 && m >= kWideRows ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), 1, B.outerStride(),
+                                           C.data(), C.outerStride(), false, overwrite);
     return;
   }
 #endif
@@ -224,7 +284,7 @@ void solve_left_lower_avx2(const ML& L, MX&& X) {
 
 // X := L⁻¹ X (transposed: L⁻ᵀ X) for a lower-triangular L of any size, panel by panel
 template <class ML, class MX>
-void lower_solve(const ML& L, MX&& X, bool transposed, bool simd) {
+void lower_solve(const ML& L, MX&& X, bool transposed, int simd) {
   const Index nc = L.rows();
   if (!transposed) {
     for (Index k = 0; k < nc; k += kPanel) {
@@ -332,7 +392,7 @@ __attribute__((target("avx2,fma"))) Index diagonal_cholesky_avx2(double* a, Inde
 // The dense part of one supernode: P (nr × nc, nr ≥ nc) holds [A11; A21] with the descendants'
 // updates subtracted; afterwards [L11; L21] with L11 L11ᵀ = A11, L21 = A21 L11⁻ᵀ. Left-looking
 // over column panels. Returns −1 or the failing column.
-Index panel_cholesky(Block& P, bool simd) {
+Index panel_cholesky(Block& P, int simd) {
   const Index nr = P.rows(), nc = P.cols();
   for (Index k = 0; k < nc; k += kPanel) {
     const Index b = std::min(kPanel, nc - k);
@@ -372,6 +432,8 @@ void SupernodalLlt::analyze(int n, int nsuper, const int* super, const int* pi, 
   // built aside: a rejected analysis leaves this factor as it was
   SupernodalLlt next;
   next.simd_ = simd_;
+  next.wide_ = wide_;
+  next.wide_ = wide_;
   next.build(n, nsuper, super, pi, px, s);
   *this = std::move(next);
 }
@@ -465,6 +527,43 @@ bool SupernodalLlt::simd_available() { return cpu_has_avx2_fma(); }
 
 void SupernodalLlt::use_simd(bool on) { simd_ = on && cpu_has_avx2_fma(); }
 
+bool SupernodalLlt::wide_available() {
+#if HYPLAN_SUPERNODAL_AVX2
+  static const bool yes = cpu_has_avx2_fma() && __builtin_cpu_supports("avx512f");
+  return yes;
+#else
+  return false;
+#endif
+}
+
+bool SupernodalLlt::wide_pays() {
+#if HYPLAN_SUPERNODAL_AVX2
+  // C −= A Bᵀ at a typical large update (256 × 16 over depth 128), both kernels alternately, best
+  // of 7 each: the choice can only change the speed (the results are the same bits)
+  static const bool yes = [] {
+    if (!wide_available()) return false;
+    const Index m = 256, n = 16, k = 128;
+    std::vector<double> A(static_cast<size_t>(m * k)), B(static_cast<size_t>(n * k)), C(static_cast<size_t>(m * n));
+    for (size_t i = 0; i < A.size(); ++i) A[i] = 1.0 / static_cast<double>(i + 3);
+    for (size_t i = 0; i < B.size(); ++i) B[i] = 1.0 / static_cast<double>(i + 5);
+    double best[2] = {1e300, 1e300};
+    for (int rep = 0; rep < 7; ++rep)
+      for (int w = 0; w < 2; ++w) {
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int r = 0; r < 4; ++r)
+          (w ? sub_avx512 : sub_avx2)(m, n, k, A.data(), m, B.data(), n, 1, C.data(), m, false, true);
+        best[w] = std::min(best[w], std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
+    return best[1] < best[0];
+  }();
+  return yes;
+#else
+  return false;
+#endif
+}
+
+void SupernodalLlt::use_wide(bool on) { wide_ = on && wide_available(); }
+
 long SupernodalLlt::position(int row, int col) const {
   if (col < 0 || col >= n_ || row < col || row >= n_) return -1;
   const int t = supermap_[col];
@@ -544,17 +643,17 @@ int SupernodalLlt::factorize(const double* values) {
       if (up_contig_[u]) {
         // the descendant's rows are consecutive rows of t: subtract in place (the part above the
         // diagonal of t's diagonal block is computed too and never read)
-        sub_abt_lower(Lt.block(rel[0], rel[0], m, w), Ld.middleRows(p1, m), Ld.middleRows(p1, w), simd_);
+        sub_abt_lower(Lt.block(rel[0], rel[0], m, w), Ld.middleRows(p1, m), Ld.middleRows(p1, w), level());
       } else {
         // C = −(the product) in scratch (written, not accumulated), then added to t's rows
         // (measured: copying runs of consecutive rows as vectors is slower than this scalar loop)
         Block C(work_.data(), m, w);
-        sub_abt_lower(C, Ld.middleRows(p1, m), Ld.middleRows(p1, w), simd_, true);
+        sub_abt_lower(C, Ld.middleRows(p1, m), Ld.middleRows(p1, w), level(), true);
         for (int j = 0; j < w; ++j)
           scatter_add(Lt.data() + static_cast<Eigen::Index>(rel[j]) * nr, rel + j, &C(j, j), m - j);
       }
     }
-    const Index info = panel_cholesky(Lt, simd_);
+    const Index info = panel_cholesky(Lt, level());
     if (info >= 0) return k1 + static_cast<int>(info);
   }
   return -1;
@@ -564,11 +663,11 @@ void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
   const int k1 = super_[t], nc = super_[t + 1] - k1, nr = pi_[t + 1] - pi_[t], nb = nr - nc;
   const ConstBlock Lt(x_.data() + px_[t], nr, nc);
   auto X1 = X.middleRows(k1, nc);
-  lower_solve(Lt.topRows(nc), X1, false, simd_);
+  lower_solve(Lt.topRows(nc), X1, false, level());
   if (nb == 0) return;
   const Eigen::Index ncols = X.cols();
   Block W(scratch(nb * ncols), nb, ncols);
-  sub_ab(W, Lt.bottomRows(nb), X1, simd_, true);  // W = −L21 X1
+  sub_ab(W, Lt.bottomRows(nb), X1, level(), true);  // W = −L21 X1
   const int* below = s_.data() + pi_[t] + nc;
   for (int i = 0; i < nb; ++i) X.row(below[i]) += W.row(i);
 }
@@ -603,7 +702,7 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
       for (int i = 0; i < nb; ++i) G.row(i) = X.row(below[i]);
       sub_product(X1, Lt.bottomRows(nb).transpose(), G);
     }
-    lower_solve(Lt.topRows(nc), X1, true, simd_);
+    lower_solve(Lt.topRows(nc), X1, true, level());
   }
 }
 

@@ -1,8 +1,13 @@
 // Numeric factorization and compliance solves of the default scene's two systems (after the
 // insertion): A_q (hybrid arm) and A_p (tissue grid with the embedded organs).
+//   HYPLAN_BENCH_SET="soft_part.cylinder.layers=88;patient.grid_nodes=[14,14,8]" bench_factor
+// runs them on the scene with those `--set` overrides (';'-separated), e.g. the ×8 model of
+// docs/performance.md's scaling study.
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <sstream>
 
 #include "hyplan/scene/scene_build.hpp"
 #include "hyplan/scene/scene_io.hpp"
@@ -19,7 +24,13 @@ struct Fixture {
       Fixture x;
       const auto path =
           std::filesystem::path(__FILE__).parent_path() / "../../data/scenes/prostate_biopsy.yaml";
-      const scene::SceneSpec sc = scene::load_scene(path.string());
+      std::vector<std::string> overrides;
+      if (const char* env = std::getenv("HYPLAN_BENCH_SET")) {
+        std::istringstream is(env);
+        for (std::string o; std::getline(is, o, ';');)
+          if (!o.empty()) overrides.push_back(o);
+      }
+      const scene::SceneSpec sc = scene::load_scene(path.string(), overrides);
       const scene::SceneAssets assets = scene::load_scene_assets(sc);
       x.m = scene::build_plan_model(sc, assets, 0.0);
       const PlanSettings ps = scene::plan_settings(sc);
@@ -39,9 +50,16 @@ void BM_ArmAssemble(benchmark::State& st) {
   st.counters["nnz_A"] = static_cast<double>(f.ws.arm.A.nonZeros());
   st.counters["nnz_L"] = static_cast<double>(f.ws.arm.chol.factor_nonzeros());
 }
+// The whole assembly of a contact frame: forgetting the last state and the factor makes every
+// call rotate, assemble and factorize as when the tissue has moved (otherwise assemble() would
+// see the same state and return at once).
 void BM_TissueAssemble(benchmark::State& st) {
   Fixture& f = Fixture::get();
-  for (auto _ : st) f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  for (auto _ : st) {
+    f.ws.tissue.assembled_for = 0;
+    f.ws.tissue.factored_for = 0;
+    f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  }
   st.counters["factor_ms"] = f.ws.tissue.t_factor_ms;
   st.counters["nnz_A"] = static_cast<double>(f.ws.tissue.A.nonZeros());
   st.counters["nnz_L"] = static_cast<double>(f.ws.tissue.chol.factor_nonzeros());

@@ -71,6 +71,18 @@ class SupernodalLlt {
   /// Use the AVX2 kernels when available (true, the default) or Eigen's portable ones (false).
   void use_simd(bool on);
   bool uses_simd() const { return simd_; }
+  /// Whether the update products of 128 rows or more may run in AVX-512F register tiles (16 rows ×
+  /// 8 columns) instead of the AVX2 ones: the processor has AVX-512F, AVX2 and FMA. Every entry is
+  /// the same chain of fused multiply-adds in either kernel, so the factor and the solves are
+  /// identical to the bit; only the speed differs (the 512-bit units of some processors run at
+  /// half width or a lower clock).
+  static bool wide_available();
+  /// The default of use_wide(): wide_available() and, timed once per process on a product of the
+  /// size it would take, the AVX-512 kernel was the faster one on this machine.
+  static bool wide_pays();
+  /// Use the AVX-512 tiles for the large products (with use_simd); default wide_pays().
+  void use_wide(bool on);
+  bool uses_wide() const { return simd_ && wide_; }
 
   int rows() const { return n_; }
   int supernodes() const { return nsuper_; }
@@ -86,7 +98,10 @@ class SupernodalLlt {
   double* scratch(Eigen::Index size);
 
   int n_ = 0, nsuper_ = 0;
+  int level() const { return simd_ ? 1 + static_cast<int>(wide_) : 0; }  // 0 portable, 1 AVX2, 2 + AVX-512
+
   bool simd_ = simd_available();
+  bool wide_ = wide_pays();
   std::vector<int> super_, pi_, px_, s_, supermap_;
   // updates of supernode t: [up_ptr_[t], up_ptr_[t+1]), each from descendant up_d_ with its rows
   // [up_p1_, up_p2_) inside t's columns; the relative positions in t of the descendant's rows from

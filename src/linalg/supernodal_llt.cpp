@@ -282,6 +282,52 @@ void solve_left_lower_avx2(const ML& L, MX&& X) {
 }
 #endif
 
+#if HYPLAN_SUPERNODAL_AVX2
+// x1 −= L21ᵀ g for one right-hand side (L21: nb × nc column-major, leading dimension ldl; g: nb
+// values): the back substitution's update, a dot product per column of L21, four columns at a time
+// on four AVX2 accumulators (Eigen's portable one runs on SSE2 and was ~10 % of a ×8 frame).
+__attribute__((target("avx2,fma"))) inline double hsum(__m256d v) {
+  const __m128d s = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
+  return _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
+}
+__attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const double* L21, Index ldl,
+                                                      const double* g, double* x1) {
+  const Index nb4 = nb / 4 * 4;
+  Index j = 0;
+  for (; j + 4 <= nc; j += 4) {
+    const double* l0 = L21 + j * ldl;
+    const double *l1 = l0 + ldl, *l2 = l1 + ldl, *l3 = l2 + ldl;
+    __m256d a0 = _mm256_setzero_pd(), a1 = a0, a2 = a0, a3 = a0;
+    for (Index p = 0; p < nb4; p += 4) {
+      const __m256d gv = _mm256_loadu_pd(g + p);
+      a0 = _mm256_fmadd_pd(_mm256_loadu_pd(l0 + p), gv, a0);
+      a1 = _mm256_fmadd_pd(_mm256_loadu_pd(l1 + p), gv, a1);
+      a2 = _mm256_fmadd_pd(_mm256_loadu_pd(l2 + p), gv, a2);
+      a3 = _mm256_fmadd_pd(_mm256_loadu_pd(l3 + p), gv, a3);
+    }
+    double s0 = hsum(a0), s1 = hsum(a1), s2 = hsum(a2), s3 = hsum(a3);
+    for (Index p = nb4; p < nb; ++p) {
+      s0 += l0[p] * g[p];
+      s1 += l1[p] * g[p];
+      s2 += l2[p] * g[p];
+      s3 += l3[p] * g[p];
+    }
+    x1[j] -= s0;
+    x1[j + 1] -= s1;
+    x1[j + 2] -= s2;
+    x1[j + 3] -= s3;
+  }
+  for (; j < nc; ++j) {
+    const double* l = L21 + j * ldl;
+    __m256d a = _mm256_setzero_pd();
+    for (Index p = 0; p < nb4; p += 4) a = _mm256_fmadd_pd(_mm256_loadu_pd(l + p), _mm256_loadu_pd(g + p), a);
+    double sj = hsum(a);
+    for (Index p = nb4; p < nb; ++p) sj += l[p] * g[p];
+    x1[j] -= sj;
+  }
+}
+#endif
+
 // X := L⁻¹ X (transposed: L⁻ᵀ X) for a lower-triangular L of any size, panel by panel
 template <class ML, class MX>
 void lower_solve(const ML& L, MX&& X, bool transposed, int simd) {
@@ -700,7 +746,12 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
       Block G(scratch(nb * ncols), nb, ncols);
       const int* below = s_.data() + pi_[t] + nc;
       for (int i = 0; i < nb; ++i) G.row(i) = X.row(below[i]);
-      sub_product(X1, Lt.bottomRows(nb).transpose(), G);
+#if HYPLAN_SUPERNODAL_AVX2
+      if (simd_ && ncols == 1)
+        sub_atx_avx2(nb, nc, Lt.data() + nc, nr, G.data(), X1.data());
+      else
+#endif
+        sub_product(X1, Lt.bottomRows(nb).transpose(), G);
     }
     lower_solve(Lt.topRows(nc), X1, true, level());
   }

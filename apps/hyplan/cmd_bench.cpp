@@ -110,13 +110,16 @@ void add_bench(CLI::App& app) {
       w.tissue.chol.set_kernel(kernel);
       return w;
     };
-    // as the plan does it: a fresh workspace for each target's alignment (no factor carried over)
+    // as the plan does it: a fresh workspace for each target's alignment (no factor carried over;
+    // the analyses are copied from the insertion's)
     FrameWorkspace ws = workspace();
     run_insertion(*m, ps, s0, ws, opt, true);
     long tissue_factorizations = ws.tissue.factorizations, tissue_skipped = ws.tissue.assemblies_skipped;
+    const FrameWorkspace inserted = std::move(ws);
+    ws = make_frame_workspace(m->sys, inserted);
     for (int t = 0; t < static_cast<int>(m->targets.size()) && !stop.load(); ++t) {
       CoupledState s = s0;
-      ws = workspace();
+      ws = make_frame_workspace(m->sys, inserted);  // the insertion's analyses copied, as the plan does
       run_alignment(*m, ps, t, s, ws, opt, true);
       tissue_factorizations += ws.tissue.factorizations;
       tissue_skipped += ws.tissue.assemblies_skipped;

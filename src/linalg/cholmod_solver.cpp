@@ -426,6 +426,34 @@ void CholmodSolver::analyze(const SpMat& A) {
   m.pattern_inner.assign(Ap->innerIndexPtr(), Ap->innerIndexPtr() + Ap->nonZeros());
 }
 
+bool CholmodSolver::copy_analysis(const CholmodSolver& other) {
+  const Impl& o = *other.impl_;
+  Impl& m = *impl_;
+  if (&o == &m || o.L == nullptr || o.last != m.last || o.kernel != m.kernel) return false;
+  cholmod_factor* L = cholmod_copy_factor(o.L, &m.common);
+  HYPLAN_DEMAND(L != nullptr);
+  m.forget();
+  m.L = L;
+  m.factorized = false;
+  m.kept_cols = -1;
+  m.factor_id = 0;
+  // everything analyze() sets (the rest is scratch that grows on use)
+  m.n = o.n;
+  m.last_applied = o.last_applied;
+  m.perm = o.perm;
+  m.pinv = o.pinv;
+  m.s_stype = o.s_stype;
+  m.s_outer = o.s_outer;
+  m.s_inner = o.s_inner;
+  m.slot = o.slot;
+  m.s_values = o.s_values;
+  m.sn = o.sn;
+  m.reached.reserve(static_cast<size_t>(m.n));
+  m.pattern_outer = o.pattern_outer;
+  m.pattern_inner = o.pattern_inner;
+  return true;
+}
+
 void CholmodSolver::set_eliminate_last(std::vector<int> rows) {
   std::sort(rows.begin(), rows.end());
   rows.erase(std::unique(rows.begin(), rows.end()), rows.end());

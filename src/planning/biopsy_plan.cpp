@@ -294,7 +294,7 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
   }
   // a fresh workspace for the alignment, as the nominal run gives each target (with a tangent
   // refresh angle the kept tissue factor would otherwise carry over from the insertion)
-  FrameWorkspace tws = make_frame_workspace(m->sys);
+  FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
   t.alignment = run_alignment(*m, s, target, st, tws, o, false);
   t.alignment_error = t.alignment.final_error;
   if (t.alignment.status == "failed" || t.alignment.status == "interrupted") {
@@ -346,7 +346,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
     if (o.progress) o.progress("step 2-3: target " + t.name);
     {
       CoupledState st = st0;
-      FrameWorkspace tws = make_frame_workspace(m->sys);
+      FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
       t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
       t.alignment_error = t.alignment.final_error;
       if (t.alignment.status == "interrupted") {

@@ -256,6 +256,15 @@ FrameWorkspace make_frame_workspace(const CoupledSystem& sys) {
   return ws;
 }
 
+FrameWorkspace make_frame_workspace(const CoupledSystem& sys, const FrameWorkspace& like) {
+  FrameWorkspace ws = make_frame_workspace(sys);
+  ws.arm.chol.set_kernel(like.arm.chol.kernel());
+  ws.tissue.chol.set_kernel(like.tissue.chol.kernel());
+  ws.arm.chol.copy_analysis(like.arm.chol);
+  ws.tissue.chol.copy_analysis(like.tissue.chol);
+  return ws;
+}
+
 void effector_rows(const CoupledSystem& sys, const CoupledState& s, const EffectorTask& task,
                    VecX& delta, MatX& Hq, MatX& Hp) {
   const HybridArm& arm = *sys.arm;

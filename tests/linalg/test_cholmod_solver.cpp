@@ -428,3 +428,60 @@ TEST(CholmodSolver, ConcurrentAnalysesGiveTheSingleThreadedOrdering) {
   for (std::thread& t : threads) t.join();
   for (size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], expect) << "thread " << i;
 }
+
+// copy_analysis: a solver that copies another's analysis factorizes to the same bits as one that
+// analyzes itself (both kernels, with and without rows eliminated last); it refuses a solver set
+// otherwise or one without an analysis, and a matrix of another pattern is analyzed anew.
+TEST(CholmodSolver, CopiedAnalysisGivesTheSameFactor) {
+  std::mt19937 g(31);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 120;
+  auto spd = [&](int extra) {
+    std::vector<Triplet> t;
+    VecX diag = VecX::Constant(n, 1.0);
+    for (int k = 0; k < 3 * n + extra; ++k) {
+      const int a = static_cast<int>(g() % n), b = static_cast<int>(g() % n);
+      if (a == b) continue;
+      const double v = u(g);
+      t.emplace_back(a, b, v);
+      t.emplace_back(b, a, v);
+      diag[a] += std::abs(v);
+      diag[b] += std::abs(v);
+    }
+    for (int a = 0; a < n; ++a) t.emplace_back(a, a, diag[a]);
+    SpMat A(n, n);
+    A.setFromTriplets(t.begin(), t.end());
+    A.makeCompressed();
+    return A;
+  };
+  const SpMat A = spd(0);
+  const VecX b = VecX::Random(n);
+  for (FactorKernel kernel : {FactorKernel::supernodal, FactorKernel::cholmod})
+    for (bool last : {false, true}) {
+      CholmodSolver s1, s2, empty;
+      for (CholmodSolver* s : {&s1, &s2, &empty}) {
+        s->set_kernel(kernel);
+        if (last) s->set_eliminate_last({3, 50, 51, 52, 119});
+      }
+      EXPECT_FALSE(s2.copy_analysis(empty));  // nothing to copy
+      ASSERT_TRUE(s1.compute(A).ok());
+      ASSERT_TRUE(s2.copy_analysis(s1));
+      ASSERT_TRUE(s2.analyzed() && !s2.factorized());
+      ASSERT_TRUE(s2.factorize(A).ok());  // no analyze() of its own
+      EXPECT_EQ(s2.eliminates_last(), s1.eliminates_last());
+      EXPECT_EQ(s2.factor_nonzeros(), s1.factor_nonzeros());
+      const VecX x1 = s1.solve(b), x2 = s2.solve(b);
+      EXPECT_TRUE((x1.array() == x2.array()).all()) << "kernel " << static_cast<int>(kernel) << ", last " << last;
+      EXPECT_LT((A * x2 - b).norm(), 1e-10 * b.norm());
+      // set otherwise: refused, left as it was
+      CholmodSolver other;
+      other.set_kernel(kernel);
+      other.set_eliminate_last({7});
+      EXPECT_FALSE(other.copy_analysis(s1));
+      EXPECT_FALSE(other.analyzed());
+      // another pattern after the copy: compute() analyzes it
+      const SpMat B = spd(40);
+      ASSERT_TRUE(s2.compute(B).ok());
+      EXPECT_LT((B * s2.solve(b) - b).norm(), 1e-10 * b.norm());
+    }
+}

@@ -250,3 +250,42 @@ TEST(ContactFrame, KeptTissueFactorGivesTheSameFramesBitForBit) {
   EXPECT_EQ(wa.tissue.factorizations + wa.tissue.assemblies_skipped, 150);
   EXPECT_EQ(wb.tissue.assemblies_skipped, 0);
 }
+
+// A workspace made like another (make_frame_workspace(sys, like): the solvers copy the other's
+// analyses instead of analyzing) runs the same frames, bit for bit, as a fresh one; the copy is
+// taken only between solvers set alike.
+TEST(ContactFrame, WorkspaceWithCopiedAnalysesGivesTheSameFrames) {
+  auto st = make_setup(4, 9, -0.008);
+  CoupledState warm = initial_coupled_state(st->sys);
+  FrameWorkspace first = make_frame_workspace(st->sys);
+  FrameSettings set;
+  VecX q = warm.arm.q_r;
+  for (int frame = 0; frame < 30; ++frame) {  // the first workspace analyzes and is used
+    q(1) += 0.02 / 60;
+    set.q_target = q;
+    ASSERT_TRUE(step_frame(st->sys, warm, set, EffectorTask{}, first).status.ok());
+  }
+  CoupledState a = warm, b = warm;
+  FrameWorkspace wa = make_frame_workspace(st->sys), wb = make_frame_workspace(st->sys, first);
+  ASSERT_TRUE(wb.arm.chol.analyzed() && wb.tissue.chol.analyzed());  // copied, not yet factorized
+  ASSERT_FALSE(wb.arm.chol.factorized() || wb.tissue.chol.factorized());
+  ASSERT_FALSE(wa.arm.chol.analyzed() || wa.tissue.chol.analyzed());
+  int contact_frames = 0;
+  for (int frame = 0; frame < 60; ++frame) {
+    if (frame < 30) q(1) += 0.02 / 60;
+    set.q_target = q;
+    const FrameReport ra = step_frame(st->sys, a, set, EffectorTask{}, wa);
+    const FrameReport rb = step_frame(st->sys, b, set, EffectorTask{}, wb);
+    ASSERT_TRUE(ra.status.ok() && rb.status.ok()) << "frame " << frame;
+    ASSERT_EQ(ra.num_contacts, rb.num_contacts) << "frame " << frame;
+    ASSERT_EQ(a.arm.q_r, b.arm.q_r) << "frame " << frame;
+    ASSERT_EQ(a.arm.x_n, b.arm.x_n) << "frame " << frame;
+    ASSERT_EQ(a.tissue.p, b.tissue.p) << "frame " << frame;
+    ASSERT_EQ(a.lambda_c, b.lambda_c) << "frame " << frame;
+    contact_frames += a.lambda_c.size() > 0 && a.lambda_c.sum() > 0;
+  }
+  EXPECT_GT(contact_frames, 10);
+  EXPECT_EQ(wa.tissue.factorizations, wb.tissue.factorizations);
+  EXPECT_EQ(wb.tissue.chol.eliminates_last(), wa.tissue.chol.eliminates_last());
+  EXPECT_EQ(wb.tissue.chol.factor_nonzeros(), wa.tissue.chol.factor_nonzeros());
+}

@@ -41,6 +41,12 @@ class CholmodSolver {
   /// behind nested dissection, uses the C library's global rand()), so results do not depend on
   /// threads.
   void analyze(const SpMat& A);
+  /// Takes a copy of `other`'s analysis (ordering, symbolic factor, value maps) instead of
+  /// computing it: the next factorize() of a matrix with the analyzed pattern then gives the
+  /// same factor, bit for bit, as after analyze() here. Only when both solvers are set alike
+  /// (same set_eliminate_last() rows and kernel) and `other` holds an analysis; returns whether
+  /// it copied (otherwise this solver is left as it was). Drops this solver's factor.
+  bool copy_analysis(const CholmodSolver& other);
   /// Rows (and columns) to eliminate last, for the analyses that follow (empty: none). The
   /// ordering is then CHOLMOD's constrained AMD (CAMD) with these rows in the last set. Useful
   /// when inverse_gram's right-hand sides live on a fixed set of rows: forward substitution from

@@ -177,6 +177,11 @@ struct FrameWorkspace {
 };
 
 FrameWorkspace make_frame_workspace(const CoupledSystem& sys);
+/// A fresh workspace whose two solvers take `like`'s kernels and copies of its analyses where it
+/// has them (CholmodSolver::copy_analysis), instead of analyzing again at their first frame. Nothing else
+/// carries over (no factor, kept tangent or scratch state): frames run on it exactly as on
+/// make_frame_workspace(sys)'s — `like` must be a workspace of the same system.
+FrameWorkspace make_frame_workspace(const CoupledSystem& sys, const FrameWorkspace& like);
 
 /// Effector violation δ_e (3 or 6 rows) and its Jacobians at the current state (no time step):
 /// for tests and for the plan's stopping rules.

@@ -74,6 +74,9 @@ target_link_libraries(hyplan
           nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hyplan SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_options(hyplan PRIVATE -Wall -Wextra)
+# polar_rotation and its four-lane AVX2 twin must round alike: no fused multiply-adds in either
+# (the default -ffp-contract=fast would fuse the scalar one's under -march=native)
+set_source_files_properties(src/fem/corotational_hex.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # Precompiled headers: only outside headers that every build needs anyway, so a missing include in a
 # hyplan source still fails a build without them (the sanitized build of scripts/test_sanitized.sh).
 set(HYPLAN_PCH_HEADERS <Eigen/Dense> <Eigen/SparseCore> <algorithm> <cmath> <memory> <string> <vector>)

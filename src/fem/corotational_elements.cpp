@@ -1,5 +1,6 @@
 #include "hyplan/fem/corotational_elements.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "hyplan/core/check.hpp"
@@ -94,36 +95,59 @@ int CorotationalElements::add_embedded(const FemModel& fem, int e, ConstRef<MatX
 
 void CorotationalElements::evaluate(const double* d, double* acc, double* f, Mat3* R_out) const {
   const int E = elements();
-  for (int e = 0; e < E; ++e) {
-    const int o = offset_[e], g = offset_[e + 1] - o;
-    const int* node = node_.data() + o;
-    const double* h = h_.data() + 3 * o;
-    // F = I + Σ_i d_i h_iᵀ (column-major)
-    double Fv[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    for (int i = 0; i < g; ++i) {
-      const double* di = d + node[i];
-      const double* hi = h + 3 * i;
-      for (int c = 0; c < 3; ++c)
-        for (int r = 0; r < 3; ++r) Fv[r + 3 * c] += di[r] * hi[c];
+  // in batches: the deformation gradients, their rotations (the polar ones four at a time,
+  // polar_rotations), then each element's rotated blocks and forces
+  constexpr int kBatch = 32;
+  Mat3 Fb[kBatch], Rb[kBatch];
+  for (int e0 = 0; e0 < E; e0 += kBatch) {
+    const int nb = std::min(kBatch, E - e0);
+    bool all_polar = true;
+    for (int b = 0; b < nb; ++b) {
+      const int e = e0 + b;
+      const int o = offset_[e], g = offset_[e + 1] - o;
+      const int* node = node_.data() + o;
+      const double* h = h_.data() + 3 * o;
+      // F = I + Σ_i d_i h_iᵀ (column-major)
+      double* Fv = Fb[b].data();
+      for (int k = 0; k < 9; ++k) Fv[k] = k % 4 == 0 ? 1.0 : 0.0;
+      for (int i = 0; i < g; ++i) {
+        const double* di = d + node[i];
+        const double* hi = h + 3 * i;
+        for (int c = 0; c < 3; ++c)
+          for (int r = 0; r < 3; ++r) Fv[r + 3 * c] += di[r] * hi[c];
+      }
+      all_polar = all_polar && frame_[static_cast<size_t>(e)].method == RotationMethod::polar;
     }
-    const Frame& fr = frame_[static_cast<size_t>(e)];
-    const Mat3 R = rotation_from_gradient(Eigen::Map<const Mat3>(Fv), fr.E0, fr.R0, fr.method);
-    blocks_.add(e, R, acc);
-    // the symmetric part of I − R, in the order of kSymRow/kSymCol
-    double w[6];
-    for (int k = 0; k < 6; ++k) {
-      const int r = kSymRow[k], c = kSymCol[k];
-      w[k] = (r == c ? 1.0 : 0.0) - 0.5 * (R(r, c) + R(c, r));
+    if (all_polar) {
+      polar_rotations(Fb, nb, Rb);
+    } else {
+      for (int b = 0; b < nb; ++b) {
+        const Frame& fr = frame_[static_cast<size_t>(e0 + b)];
+        Rb[b] = rotation_from_gradient(Fb[b], fr.E0, fr.R0, fr.method);
+      }
     }
-    const double* m = m_.data() + 18 * o;
-    for (int i = 0; i < g; ++i, m += 18) {
-      double y[3] = {0, 0, 0};
-      for (int k = 0; k < 6; ++k)
-        for (int s = 0; s < 3; ++s) y[s] += m[3 * k + s] * w[k];
-      double* fi = f + node[i];
-      for (int s = 0; s < 3; ++s) fi[s] += R(s, 0) * y[0] + R(s, 1) * y[1] + R(s, 2) * y[2];
+    for (int b = 0; b < nb; ++b) {
+      const int e = e0 + b;
+      const int o = offset_[e], g = offset_[e + 1] - o;
+      const int* node = node_.data() + o;
+      const Mat3& R = Rb[b];
+      blocks_.add(e, R, acc);
+      // the symmetric part of I − R, in the order of kSymRow/kSymCol
+      double w[6];
+      for (int k = 0; k < 6; ++k) {
+        const int r = kSymRow[k], c = kSymCol[k];
+        w[k] = (r == c ? 1.0 : 0.0) - 0.5 * (R(r, c) + R(c, r));
+      }
+      const double* m = m_.data() + 18 * o;
+      for (int i = 0; i < g; ++i, m += 18) {
+        double y[3] = {0, 0, 0};
+        for (int k = 0; k < 6; ++k)
+          for (int s = 0; s < 3; ++s) y[s] += m[3 * k + s] * w[k];
+        double* fi = f + node[i];
+        for (int s = 0; s < 3; ++s) fi[s] += R(s, 0) * y[0] + R(s, 1) * y[1] + R(s, 2) * y[2];
+      }
+      if (R_out) R_out[e] = R;
     }
-    if (R_out) R_out[e] = R;
   }
 }
 

@@ -1,11 +1,17 @@
 #include "hyplan/fem/corotational_hex.hpp"
 
+#include <algorithm>
 #include <limits>
 #include <Eigen/Dense>
 #include <Eigen/SVD>
 #include <cmath>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "hyplan/core/check.hpp"
+#include "hyplan/core/cpu.hpp"
 #include "hyplan/core/se3.hpp"
 #include "hyplan/fem/hex_mesh.hpp"
 
@@ -68,28 +74,162 @@ const char* to_string(RotationMethod m) { return m == RotationMethod::polar ? "p
 // steps; measured against the confirmed result on 20 000 random F per case, strains 1e-8 to 0.9,
 // condition numbers to 1e6: differences ≤ 6e-16). An undeformed element (F = I exactly, common
 // far from contact) is its own answer.
-Mat3 polar_rotation(const Mat3& F) {
-  if (F == Mat3::Identity()) return F;
-  const double det = F.determinant();
-  const double fn = F.norm();
-  constexpr double eps = std::numeric_limits<double>::epsilon();
-  if (det > 1e-6 * fn * fn * fn) {
-    Mat3 R = F;
-    for (int it = 0; it < 20; ++it) {
-      const Mat3 Rinv = R.inverse();
-      const double inv2 = Rinv.squaredNorm();
-      const double zeta = it < 6 ? std::sqrt(std::sqrt(inv2 / R.squaredNorm())) : 1.0;
-      const Mat3 Rn = 0.5 * (zeta * R + Rinv.transpose() / zeta);
-      const double change = (Rn - R).lpNorm<Eigen::Infinity>();
-      R = Rn;
-      if (change <= 4 * eps || 4.5 * std::sqrt(inv2) * change * change <= eps) return R;
-    }
+namespace {
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+// The scaled Newton iteration on 3 × 3 matrices as plain arithmetic in a fixed order (column-major
+// a[r + 3c]), so that the four-lane AVX2 version below (polar_rotations) computes each lane with
+// the same operations in the same order and gets the same bits. This file is compiled with
+// -ffp-contract=off (CMakeLists.txt), so that no multiply-add is ever fused in either.
+struct Polar3 {
+  // signed cofactor (i, j) = a(i+1, j+1) a(i+2, j+2) − a(i+1, j+2) a(i+2, j+1), indices mod 3
+  static double cof(const double* a, int i, int j) {
+    const int i1 = (i + 1) % 3, i2 = (i + 2) % 3, j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+    return a[i1 + 3 * j1] * a[i2 + 3 * j2] - a[i1 + 3 * j2] * a[i2 + 3 * j1];
   }
+  static double det(const double* a) {
+    return a[0] * cof(a, 0, 0) + a[3] * cof(a, 0, 1) + a[6] * cof(a, 0, 2);
+  }
+  static double sqnorm(const double* a) {
+    double s = 0;
+    for (int k = 0; k < 9; ++k) s += a[k] * a[k];
+    return s;
+  }
+};
+
+// The iteration from R = F (det F > 0); false when it has not converged in 20 steps.
+bool polar_newton(const double* F, double* R) {
+  for (int k = 0; k < 9; ++k) R[k] = F[k];
+  for (int it = 0; it < 20; ++it) {
+    // R⁻ᵀ = cofactor matrix / det
+    double C[9];
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) C[i + 3 * j] = Polar3::cof(R, i, j);
+    const double inv_det = 1.0 / (R[0] * C[0] + R[3] * C[3] + R[6] * C[6]);
+    for (int k = 0; k < 9; ++k) C[k] *= inv_det;
+    const double inv2 = Polar3::sqnorm(C);  // ‖R⁻¹‖²_F
+    const double zeta = it < 6 ? std::sqrt(std::sqrt(inv2 / Polar3::sqnorm(R))) : 1.0;
+    double change = 0;
+    for (int k = 0; k < 9; ++k) {
+      const double rn = 0.5 * (zeta * R[k] + C[k] / zeta);
+      change = std::max(change, std::abs(rn - R[k]));
+      R[k] = rn;
+    }
+    if (change <= 4 * kEps || 4.5 * std::sqrt(inv2) * change * change <= kEps) return true;
+  }
+  return false;
+}
+
+Mat3 polar_by_svd(const Mat3& F) {
   Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 U = svd.matrixU();
   const Mat3 V = svd.matrixV();
   if ((U * V.transpose()).determinant() < 0) U.col(2) = -U.col(2);  // proper rotation
   return U * V.transpose();
+}
+
+// det F > 1e-6 ‖F‖³_F: the iteration's domain
+bool newton_domain(const double* F) {
+  const double fn = std::sqrt(Polar3::sqnorm(F));
+  return Polar3::det(F) > 1e-6 * fn * fn * fn;
+}
+
+#if defined(__x86_64__)
+// Four polar rotations at once, lane l the matrix F[l]: exactly polar_newton's operations per
+// lane (AVX2 without FMA). A lane that has converged keeps its R while the others go on. Returns
+// the mask of lanes that converged (bit l).
+__attribute__((target("avx2"))) int polar_newton4(const double* const F[4], double* const R[4]) {
+  __m256d r[9];
+  for (int k = 0; k < 9; ++k) r[k] = _mm256_setr_pd(F[0][k], F[1][k], F[2][k], F[3][k]);
+  const __m256d half = _mm256_set1_pd(0.5), one = _mm256_set1_pd(1.0), four_eps = _mm256_set1_pd(4 * kEps),
+                eps = _mm256_set1_pd(kEps), c45 = _mm256_set1_pd(4.5);
+  const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  __m256d done = _mm256_setzero_pd();  // all-ones in converged lanes
+  for (int it = 0; it < 20; ++it) {
+    __m256d c[9];
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) {
+        const int i1 = (i + 1) % 3, i2 = (i + 2) % 3, j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+        c[i + 3 * j] = _mm256_sub_pd(_mm256_mul_pd(r[i1 + 3 * j1], r[i2 + 3 * j2]),
+                                     _mm256_mul_pd(r[i1 + 3 * j2], r[i2 + 3 * j1]));
+      }
+    const __m256d det = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r[0], c[0]), _mm256_mul_pd(r[3], c[3])),
+                                      _mm256_mul_pd(r[6], c[6]));
+    const __m256d inv_det = _mm256_div_pd(one, det);
+    __m256d inv2 = _mm256_setzero_pd(), rr = _mm256_setzero_pd();
+    for (int k = 0; k < 9; ++k) {
+      c[k] = _mm256_mul_pd(c[k], inv_det);
+      inv2 = _mm256_add_pd(inv2, _mm256_mul_pd(c[k], c[k]));
+    }
+    for (int k = 0; k < 9; ++k) rr = _mm256_add_pd(rr, _mm256_mul_pd(r[k], r[k]));
+    const __m256d zeta = it < 6 ? _mm256_sqrt_pd(_mm256_sqrt_pd(_mm256_div_pd(inv2, rr))) : one;
+    __m256d change = _mm256_setzero_pd();
+    for (int k = 0; k < 9; ++k) {
+      const __m256d rn = _mm256_mul_pd(half, _mm256_add_pd(_mm256_mul_pd(zeta, r[k]), _mm256_div_pd(c[k], zeta)));
+      // std::max(change, x) = change < x ? x : change (a NaN x leaves change as it is)
+      const __m256d x = _mm256_and_pd(_mm256_sub_pd(rn, r[k]), abs_mask);
+      change = _mm256_blendv_pd(change, x, _mm256_cmp_pd(change, x, _CMP_LT_OQ));
+      r[k] = _mm256_blendv_pd(rn, r[k], done);
+    }
+    const __m256d quad = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(c45, _mm256_sqrt_pd(inv2)), change), change);
+    const __m256d conv = _mm256_or_pd(_mm256_cmp_pd(change, four_eps, _CMP_LE_OQ), _mm256_cmp_pd(quad, eps, _CMP_LE_OQ));
+    done = _mm256_or_pd(done, conv);
+    if (_mm256_movemask_pd(done) == 0xF) break;
+  }
+  alignas(32) double out[4];
+  for (int k = 0; k < 9; ++k) {
+    _mm256_store_pd(out, r[k]);
+    for (int l = 0; l < 4; ++l) R[l][k] = out[l];
+  }
+  return _mm256_movemask_pd(done);
+}
+#endif
+}  // namespace
+
+Mat3 polar_rotation(const Mat3& F) {
+  if (F == Mat3::Identity()) return F;
+  if (newton_domain(F.data())) {
+    Mat3 R;
+    if (polar_newton(F.data(), R.data())) return R;
+  }
+  return polar_by_svd(F);
+}
+
+void polar_rotations(const Mat3* F, int count, Mat3* R) {
+  int e = 0;
+#if defined(__x86_64__)
+  if (cpu_has_avx2_fma()) {
+    // lanes of four matrices that are all in the iteration's domain and not the identity; any
+    // other matrix, and a lane that did not converge, takes the scalar path (the same answer)
+    int lane[4], n = 0;
+    auto flush = [&] {
+      const double* Fp[4];
+      double* Rp[4];
+      for (int l = 0; l < 4; ++l) {
+        Fp[l] = F[lane[l < n ? l : 0]].data();
+        Rp[l] = R[lane[l < n ? l : 0]].data();
+      }
+      // a short lane set repeats its first matrix: written twice with the same values
+      const int ok = polar_newton4(Fp, Rp);
+      for (int l = 0; l < n; ++l)
+        if (!(ok >> l & 1)) R[lane[l]] = polar_by_svd(F[lane[l]]);
+      n = 0;
+    };
+    for (; e < count; ++e) {
+      if (F[e] == Mat3::Identity()) {
+        R[e] = F[e];
+      } else if (!newton_domain(F[e].data())) {
+        R[e] = polar_by_svd(F[e]);
+      } else {
+        lane[n++] = e;
+        if (n == 4) flush();
+      }
+    }
+    if (n > 0) flush();
+    return;
+  }
+#endif
+  for (; e < count; ++e) R[e] = polar_rotation(F[e]);
 }
 
 Mat3 rotation_from_gradient(const Mat3& F, const Mat3& E0, const Mat3& R0_large, RotationMethod method) {

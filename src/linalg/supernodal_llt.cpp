@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 
 #if defined(__x86_64__)
@@ -582,31 +581,7 @@ bool SupernodalLlt::wide_available() {
 #endif
 }
 
-bool SupernodalLlt::wide_pays() {
-#if HYPLAN_SUPERNODAL_AVX2
-  // C −= A Bᵀ at a typical large update (256 × 16 over depth 128), both kernels alternately, best
-  // of 7 each: the choice can only change the speed (the results are the same bits)
-  static const bool yes = [] {
-    if (!wide_available()) return false;
-    const Index m = 256, n = 16, k = 128;
-    std::vector<double> A(static_cast<size_t>(m * k)), B(static_cast<size_t>(n * k)), C(static_cast<size_t>(m * n));
-    for (size_t i = 0; i < A.size(); ++i) A[i] = 1.0 / static_cast<double>(i + 3);
-    for (size_t i = 0; i < B.size(); ++i) B[i] = 1.0 / static_cast<double>(i + 5);
-    double best[2] = {1e300, 1e300};
-    for (int rep = 0; rep < 7; ++rep)
-      for (int w = 0; w < 2; ++w) {
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int r = 0; r < 4; ++r)
-          (w ? sub_avx512 : sub_avx2)(m, n, k, A.data(), m, B.data(), n, 1, C.data(), m, false, true);
-        best[w] = std::min(best[w], std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-      }
-    return best[1] < best[0];
-  }();
-  return yes;
-#else
-  return false;
-#endif
-}
+bool SupernodalLlt::wide_pays() { return wide_available() && cpu_wide_fma_pays(); }
 
 void SupernodalLlt::use_wide(bool on) { wide_ = on && wide_available(); }
 

@@ -214,3 +214,45 @@ TEST(CorotationalHex, PolarRotationIsThePolarFactor) {
   }
   RecordProperty("worst_polar_difference", std::to_string(worst));
 }
+
+// polar_rotations (four at a time, AVX2 where there is one) gives polar_rotation's bits for
+// every matrix of a mixed batch: near rotations, stretches, nearly flat, inverted, below the
+// Newton threshold, the identity, a NaN matrix; batch lengths that leave short lanes (1 … 9).
+// And each is the polar factor of an SVD computed here (det F > 0, well conditioned).
+TEST(CorotationalHex, BatchedPolarRotationsGiveTheSameBits) {
+  std::mt19937 g(12);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Mat3> F;
+  for (int trial = 0; trial < 600; ++trial) {
+    const Mat3 Q = so3_exp(Vec3(3.0 * u(g), 3.0 * u(g), 3.0 * u(g)));
+    const int kind = trial % 8;
+    if (kind <= 2) F.push_back(Q * (Mat3::Identity() + std::pow(10.0, -1 - 3 * kind) * Mat3::NullaryExpr([&] { return u(g); })));
+    if (kind == 3) F.push_back(Q * Vec3(1.5 + u(g), 1.0 + 0.5 * u(g), 0.6 + 0.3 * u(g)).asDiagonal());
+    if (kind == 4) F.push_back(Q * Vec3(1.0, 1.0, 1e-4 * (1.5 + u(g))).asDiagonal());
+    if (kind == 5) F.push_back(Q * Vec3(1.0, 1.0 + 0.2 * u(g), -0.5).asDiagonal());
+    if (kind == 6) F.push_back(Q * Vec3(1.0, 1.0, 1e-9 * (1.5 + u(g))).asDiagonal());
+    if (kind == 7) F.push_back(trial % 16 == 7 ? Mat3::Identity() : Mat3(Q * Mat3::Identity()));
+  }
+  F[37](1, 2) = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Mat3> one(F.size());
+  for (size_t e = 0; e < F.size(); ++e) one[e] = polar_rotation(F[e]);
+  for (int len : {1, 2, 3, 4, 5, 7, 9, 600}) {
+    std::vector<Mat3> R(F.size(), Mat3::Constant(7.0));
+    for (size_t e0 = 0; e0 < F.size(); e0 += static_cast<size_t>(len)) {
+      const int n = static_cast<int>(std::min<size_t>(static_cast<size_t>(len), F.size() - e0));
+      polar_rotations(F.data() + e0, n, R.data() + e0);
+    }
+    for (size_t e = 0; e < F.size(); ++e) {
+      const bool same = ((R[e].array() == one[e].array()) || (R[e].array().isNaN() && one[e].array().isNaN())).all();
+      ASSERT_TRUE(same) << "batch length " << len << ", matrix " << e << ":\n" << R[e] << "\nvs\n" << one[e];
+    }
+  }
+  int checked = 0;
+  for (size_t e = 0; e < F.size(); ++e) {
+    if (!(F[e].determinant() > 1e-3) || !F[e].allFinite()) continue;
+    Eigen::JacobiSVD<Mat3> svd(F[e], Eigen::ComputeFullU | Eigen::ComputeFullV);
+    EXPECT_LT((one[e] - svd.matrixU() * svd.matrixV().transpose()).lpNorm<Eigen::Infinity>(), 1e-12) << e;
+    ++checked;
+  }
+  EXPECT_GT(checked, 300);
+}

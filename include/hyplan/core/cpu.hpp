@@ -8,5 +8,14 @@ namespace hyplan {
 
 /// True on x86-64 processors with AVX2 and FMA (checked once).
 bool cpu_has_avx2_fma();
+/// True on x86-64 processors with AVX-512F (checked once).
+bool cpu_has_avx512f();
+/// True when cpu_has_avx512f() and 512-bit fused multiply-adds run at full width here: timed once
+/// per process (eight independent chains of 512-bit against 256-bit FMAs, best of several rounds),
+/// true when the 512-bit ones give at least 1.5 times the flops. Processors that split them in two
+/// halves (or slow their clock for them) gain nothing from the AVX-512 kernels, so those keep the
+/// AVX2 ones. Which kernels run never changes a result: each AVX-512 kernel computes every value
+/// by its AVX2 twin's operations.
+bool cpu_wide_fma_pays();
 
 }  // namespace hyplan

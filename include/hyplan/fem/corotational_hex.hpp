@@ -55,6 +55,9 @@ Mat3 hex_rotation(const HexRestData& rest, const Matrix83d& x, RotationMethod me
 /// The rotation R of the polar decomposition F = R S (det F > 0: Higham's scaled Newton iteration;
 /// otherwise, or if it stalls, from the SVD, always a proper rotation).
 Mat3 polar_rotation(const Mat3& F);
+/// R[e] = polar_rotation(F[e]) for e < count, the same bits, four at a time with AVX2 where the
+/// processor has it.
+void polar_rotations(const Mat3* F, int count, Mat3* R);
 /// Element rotation from the centre deformation gradient F = E·E₀⁻¹ (polar: polar factor of F;
 /// large: Gram-Schmidt frame of E = F·E₀ against the rest frame R₀ = HexRestData::R0_large).
 /// hex_rotation() is this with F taken from node positions.

@@ -77,8 +77,8 @@ class SupernodalLlt {
   /// identical to the bit; only the speed differs (the 512-bit units of some processors run at
   /// half width or a lower clock).
   static bool wide_available();
-  /// The default of use_wide(): wide_available() and, timed once per process on a product of the
-  /// size it would take, the AVX-512 kernel was the faster one on this machine.
+  /// The default of use_wide(): wide_available() and this processor runs 512-bit FMAs at full
+  /// width (cpu_wide_fma_pays(), timed once per process).
   static bool wide_pays();
   /// Use the AVX-512 tiles for the large products (with use_simd); default wide_pays().
   void use_wide(bool on);

@@ -121,6 +121,9 @@ bool polar_newton(const double* F, double* R) {
 }
 
 Mat3 polar_by_svd(const Mat3& F) {
+  // a non-finite F has no rotation: NaN, which the callers' finiteness checks then report (Eigen's
+  // SVD leaves U and V unset for such input: reading them would return whatever was in memory)
+  if (!F.allFinite()) return Mat3::Constant(std::numeric_limits<double>::quiet_NaN());
   Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 U = svd.matrixU();
   const Mat3 V = svd.matrixV();

@@ -236,6 +236,7 @@ TEST(CorotationalHex, BatchedPolarRotationsGiveTheSameBits) {
   F[37](1, 2) = std::numeric_limits<double>::quiet_NaN();
   std::vector<Mat3> one(F.size());
   for (size_t e = 0; e < F.size(); ++e) one[e] = polar_rotation(F[e]);
+  EXPECT_TRUE(one[37].array().isNaN().all()) << "a non-finite F has no rotation:\n" << one[37];
   for (int len : {1, 2, 3, 4, 5, 7, 9, 600}) {
     std::vector<Mat3> R(F.size(), Mat3::Constant(7.0));
     for (size_t e0 = 0; e0 < F.size(); e0 += static_cast<size_t>(len)) {

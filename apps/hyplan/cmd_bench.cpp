@@ -115,14 +115,15 @@ void add_bench(CLI::App& app) {
     FrameWorkspace ws = workspace();
     run_insertion(*m, ps, s0, ws, opt, true);
     long tissue_factorizations = ws.tissue.factorizations, tissue_skipped = ws.tissue.assemblies_skipped;
-    const FrameWorkspace inserted = std::move(ws);
-    ws = make_frame_workspace(m->sys, inserted);
+    FrameWorkspace aligned;  // the last target's (its factors are reported; the insertion's if none ran)
+    const FrameWorkspace* last = &ws;
     for (int t = 0; t < static_cast<int>(m->targets.size()) && !stop.load(); ++t) {
       CoupledState s = s0;
-      ws = make_frame_workspace(m->sys, inserted);  // the insertion's analyses copied, as the plan does
-      run_alignment(*m, ps, t, s, ws, opt, true);
-      tissue_factorizations += ws.tissue.factorizations;
-      tissue_skipped += ws.tissue.assemblies_skipped;
+      aligned = make_frame_workspace(m->sys, ws);  // the insertion's analyses copied, as the plan does
+      last = &aligned;
+      run_alignment(*m, ps, t, s, aligned, opt, true);
+      tissue_factorizations += aligned.tissue.factorizations;
+      tissue_skipped += aligned.tissue.assemblies_skipped;
     }
     const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     nlohmann::json j;
@@ -154,7 +155,7 @@ void add_bench(CLI::App& app) {
                             {"supernodal", c.supernodal()},
                             {"constraint_rows_last", c.eliminates_last()}};
     };
-    j["factors"] = {{"arm", factor_json(ws.arm.chol)}, {"tissue", factor_json(ws.tissue.chol)}};
+    j["factors"] = {{"arm", factor_json(last->arm.chol)}, {"tissue", factor_json(last->tissue.chol)}};
     j["blas"] = CholmodSolver::blas();
     j["constraints"] = rows.summary();
     j["contacts"] = contacts.summary();

@@ -175,3 +175,33 @@ TEST(CliSweep, SigintWritesAnIncompleteSummary) {
   EXPECT_FALSE(fs::exists(out / "summary.json.tmp"));
   fs::remove_all(out);
 }
+
+// hyplan bench: the JSON it prints counts the frames it ran (--frames stops inside the insertion),
+// splits a frame into parts that add up to at most the frame (the parts are timed inside it), and
+// names the factor kernels; a bad scene is exit code 2. (Its figures are speeds: not asserted.)
+TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
+  const fs::path out = tmpdir("bench");
+  fs::create_directories(out);
+  const int rc = std::system((kCli + " bench " + kScene + " --frames 12 > " + (out / "bench.json").string()).c_str());
+  ASSERT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0);
+  const auto j = nlohmann::json::parse(slurp(out / "bench.json"));
+  EXPECT_EQ(j["frames"], 12);
+  const double median = j["median_frame_ms"], p90 = j["p90_frame_ms"];
+  EXPECT_GT(median, 0.0);
+  EXPECT_GE(p90, median);
+  double parts = 0;
+  for (const auto& [k, v] : j["split_median_ms"].items()) {
+    EXPECT_GE(v.get<double>(), 0.0) << k;
+    parts += v.get<double>();
+  }
+  EXPECT_GT(parts, 0.0);
+  EXPECT_EQ(j["tissue_factorizations"].get<long>() + j["tissue_assemblies_skipped"].get<long>(), 12)
+      << "each frame assembles the tissue once: factorized or returned at once";
+  for (const char* side : {"arm", "tissue"}) {
+    EXPECT_GT(j["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
+    EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
+  }
+  EXPECT_EQ(run(kCli + " bench " + kScene + " --set patient.grid_nodes=[1,2,3]"), 2);
+  EXPECT_EQ(run(kCli + " bench " + (out / "missing.yaml").string()), 2);
+  fs::remove_all(out);
+}

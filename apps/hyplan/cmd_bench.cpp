@@ -115,6 +115,7 @@ void add_bench(CLI::App& app) {
     FrameWorkspace ws = workspace();
     run_insertion(*m, ps, s0, ws, opt, true);
     long tissue_factorizations = ws.tissue.factorizations, tissue_skipped = ws.tissue.assemblies_skipped;
+    if (!stop.load()) ws = make_frame_workspace(m->sys, ws);  // as the plan: only the analyses kept
     FrameWorkspace aligned;  // the last target's (its factors are reported; the insertion's if none ran)
     const FrameWorkspace* last = &ws;
     for (int t = 0; t < static_cast<int>(m->targets.size()) && !stop.load(); ++t) {

@@ -321,6 +321,9 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   FrameWorkspace ws = make_frame_workspace(m->sys);
   if (o.progress) o.progress("step 1: insertion");
   rep.insertion = run_insertion(*m, s, st0, ws, o, true);
+  // the targets' workspaces copy the insertion's analyses from a slim holder (no numeric scratch
+  // of the insertion kept while they run)
+  ws = make_frame_workspace(m->sys, ws);
   if (o.progress)
     o.progress("  insertion " + rep.insertion.status + " after " + std::to_string(rep.insertion.frames) +
                " frames, tip error " + std::to_string(rep.insertion.final_error * 1e3) + " mm");

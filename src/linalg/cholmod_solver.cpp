@@ -447,7 +447,7 @@ bool CholmodSolver::copy_analysis(const CholmodSolver& other) {
   m.s_inner = o.s_inner;
   m.slot = o.slot;
   m.s_values = o.s_values;
-  m.sn = o.sn;
+  m.sn.share_analysis(o.sn);
   m.reached.reserve(static_cast<size_t>(m.n));
   m.pattern_outer = o.pattern_outer;
   m.pattern_inner = o.pattern_inner;

@@ -502,47 +502,47 @@ void SupernodalLlt::build(int n, int nsuper, const int* super, const int* pi, co
   }
   n_ = n;
   nsuper_ = nsuper;
-  super_.assign(super, super + nsuper + 1);
-  pi_.assign(pi, pi + nsuper + 1);
-  px_.assign(px, px + nsuper + 1);
-  s_.assign(s, s + pi[nsuper]);
-  supermap_.assign(n, 0);
-  for (int t = 0; t < nsuper; ++t) std::fill(supermap_.begin() + super[t], supermap_.begin() + super[t + 1], t);
+  sym_->super.assign(super, super + nsuper + 1);
+  sym_->pi.assign(pi, pi + nsuper + 1);
+  sym_->px.assign(px, px + nsuper + 1);
+  sym_->s.assign(s, s + pi[nsuper]);
+  sym_->supermap.assign(n, 0);
+  for (int t = 0; t < nsuper; ++t) std::fill(sym_->supermap.begin() + super[t], sym_->supermap.begin() + super[t + 1], t);
 
   // The update schedule: the rows of descendant d below its own columns fall, in runs, into the
   // columns of later supernodes t; each run [p1, p2) is one update of t by d, and the rows of d
   // from p1 on are the rows of that product.
   std::vector<std::vector<std::array<int, 3>>> updates(nsuper);
   for (int d = 0; d < nsuper; ++d) {
-    const int nc = super_[d + 1] - super_[d], nr = pi_[d + 1] - pi_[d];
-    const int* rows = s_.data() + pi_[d];
+    const int nc = sym_->super[d + 1] - sym_->super[d], nr = sym_->pi[d + 1] - sym_->pi[d];
+    const int* rows = sym_->s.data() + sym_->pi[d];
     for (int p = nc; p < nr;) {
-      const int t = supermap_[rows[p]];
+      const int t = sym_->supermap[rows[p]];
       int q = p;
-      while (q < nr && rows[q] < super_[t + 1]) ++q;
+      while (q < nr && rows[q] < sym_->super[t + 1]) ++q;
       updates[t].push_back({d, p, q});
       p = q;
     }
   }
-  up_ptr_.assign(nsuper + 1, 0);
-  up_d_.clear();
-  up_p1_.clear();
-  up_p2_.clear();
-  up_contig_.clear();
-  up_rel_.clear();
-  rel_.clear();
+  sym_->up_ptr.assign(nsuper + 1, 0);
+  sym_->up_d.clear();
+  sym_->up_p1.clear();
+  sym_->up_p2.clear();
+  sym_->up_contig.clear();
+  sym_->up_rel.clear();
+  sym_->rel.clear();
   std::vector<int> place(n, -1);
   Eigen::Index work = 0;
   for (int t = 0; t < nsuper; ++t) {
-    const int nr = pi_[t + 1] - pi_[t];
-    for (int i = 0; i < nr; ++i) place[s_[pi_[t] + i]] = i;
+    const int nr = sym_->pi[t + 1] - sym_->pi[t];
+    for (int i = 0; i < nr; ++i) place[sym_->s[sym_->pi[t] + i]] = i;
     for (const auto& [d, p1, p2] : updates[t]) {
-      const int nrd = pi_[d + 1] - pi_[d];
-      const int* rows = s_.data() + pi_[d];
-      up_d_.push_back(d);
-      up_p1_.push_back(p1);
-      up_p2_.push_back(p2);
-      up_rel_.push_back(static_cast<long>(rel_.size()));
+      const int nrd = sym_->pi[d + 1] - sym_->pi[d];
+      const int* rows = sym_->s.data() + sym_->pi[d];
+      sym_->up_d.push_back(d);
+      sym_->up_p1.push_back(p1);
+      sym_->up_p2.push_back(p2);
+      sym_->up_rel.push_back(static_cast<long>(sym_->rel.size()));
       const int r0 = place[rows[p1]];
       bool contig = true;
       for (int i = p1; i < nrd; ++i) {
@@ -551,18 +551,18 @@ void SupernodalLlt::build(int n, int nsuper, const int* super, const int* pi, co
                                                          << " is not a row of its ancestor " << t
                                                          << " (not a Cholesky pattern)");
         contig = contig && r == r0 + (i - p1);
-        rel_.push_back(r);
+        sym_->rel.push_back(r);
       }
-      up_contig_.push_back(contig ? 1 : 0);
+      sym_->up_contig.push_back(contig ? 1 : 0);
       if (!contig) work = std::max<Eigen::Index>(work, Eigen::Index(nrd - p1) * (p2 - p1));
     }
-    up_ptr_[t + 1] = static_cast<int>(up_d_.size());
-    for (int i = 0; i < nr; ++i) place[s_[pi_[t] + i]] = -1;
+    sym_->up_ptr[t + 1] = static_cast<int>(sym_->up_d.size());
+    for (int i = 0; i < nr; ++i) place[sym_->s[sym_->pi[t] + i]] = -1;
   }
-  x_.assign(static_cast<size_t>(px_[nsuper]), 0.0);
-  map_ptr_.clear();  // set_value_map() is needed again
-  map_src_.clear();
-  map_dst_.clear();
+  x_.assign(static_cast<size_t>(sym_->px[nsuper]), 0.0);
+  sym_->map_ptr.clear();  // set_value_map() is needed again
+  sym_->map_src.clear();
+  sym_->map_dst.clear();
   work_.assign(static_cast<size_t>(work), 0.0);
   active_.assign(n, 0);
   reached_.assign(static_cast<size_t>(nsuper), 0);
@@ -587,13 +587,13 @@ void SupernodalLlt::use_wide(bool on) { wide_ = on && wide_available(); }
 
 long SupernodalLlt::position(int row, int col) const {
   if (col < 0 || col >= n_ || row < col || row >= n_) return -1;
-  const int t = supermap_[col];
-  const int* first = s_.data() + pi_[t];
-  const int* last = s_.data() + pi_[t + 1];
+  const int t = sym_->supermap[col];
+  const int* first = sym_->s.data() + sym_->pi[t];
+  const int* last = sym_->s.data() + sym_->pi[t + 1];
   const int* it = std::lower_bound(first, last, row);
   if (it == last || *it != row) return -1;
-  const long nr = pi_[t + 1] - pi_[t];
-  return px_[t] + (col - super_[t]) * nr + (it - first);
+  const long nr = sym_->pi[t + 1] - sym_->pi[t];
+  return sym_->px[t] + (col - sym_->super[t]) * nr + (it - first);
 }
 
 double* SupernodalLlt::scratch(Eigen::Index size) {
@@ -601,29 +601,43 @@ double* SupernodalLlt::scratch(Eigen::Index size) {
   return work_.data();
 }
 
+void SupernodalLlt::share_analysis(const SupernodalLlt& other) {
+  if (&other == this) return;
+  n_ = other.n_;
+  nsuper_ = other.nsuper_;
+  simd_ = other.simd_;
+  wide_ = other.wide_;
+  sym_ = other.sym_;
+  x_.clear();  // allocated by the first factorize()
+  work_.assign(other.work_.size(), 0.0);
+  active_.assign(other.active_.size(), 0);
+  reached_.assign(other.reached_.size(), 0);
+}
+
 void SupernodalLlt::set_value_map(const long* dest, long count) {
-  const long size = static_cast<long>(x_.size());
+  const long size = stored();
   for (long k = 0; k < count; ++k)  // checked first: a rejected map leaves the previous one
     HYPLAN_THROW_UNLESS(dest[k] < size, "SupernodalLlt: value " << k << " goes to place " << dest[k]
                                                                << ", outside the factor's " << size);
-  map_ptr_.assign(static_cast<size_t>(nsuper_) + 1, 0);
+  if (sym_.use_count() > 1) sym_ = std::make_shared<Symbolic>(*sym_);  // shared analyses stay as they are
+  sym_->map_ptr.assign(static_cast<size_t>(nsuper_) + 1, 0);
   std::vector<int> owner(static_cast<size_t>(count), -1);
   for (long k = 0; k < count; ++k) {
     if (dest[k] < 0) continue;
-    const int t = static_cast<int>(std::upper_bound(px_.begin(), px_.end(), dest[k]) - px_.begin()) - 1;
+    const int t = static_cast<int>(std::upper_bound(sym_->px.begin(), sym_->px.end(), dest[k]) - sym_->px.begin()) - 1;
     owner[static_cast<size_t>(k)] = t;
-    ++map_ptr_[static_cast<size_t>(t) + 1];
+    ++sym_->map_ptr[static_cast<size_t>(t) + 1];
   }
-  for (int t = 0; t < nsuper_; ++t) map_ptr_[t + 1] += map_ptr_[t];
-  map_src_.assign(static_cast<size_t>(map_ptr_[nsuper_]), 0);
-  map_dst_.assign(map_src_.size(), 0);
-  std::vector<long> fill(map_ptr_.begin(), map_ptr_.end() - 1);
+  for (int t = 0; t < nsuper_; ++t) sym_->map_ptr[t + 1] += sym_->map_ptr[t];
+  sym_->map_src.assign(static_cast<size_t>(sym_->map_ptr[nsuper_]), 0);
+  sym_->map_dst.assign(sym_->map_src.size(), 0);
+  std::vector<long> fill(sym_->map_ptr.begin(), sym_->map_ptr.end() - 1);
   for (long k = 0; k < count; ++k) {
     const int t = owner[static_cast<size_t>(k)];
     if (t < 0) continue;
     const long e = fill[static_cast<size_t>(t)]++;
-    map_src_[e] = k;
-    map_dst_[e] = dest[k];
+    sym_->map_src[e] = k;
+    sym_->map_dst[e] = dest[k];
   }
 }
 
@@ -649,19 +663,20 @@ inline void scatter_add(double* __restrict col, const int* __restrict rel, const
 }  // namespace
 
 int SupernodalLlt::factorize(const double* values) {
-  HYPLAN_DEMAND(static_cast<int>(map_ptr_.size()) == nsuper_ + 1);
+  HYPLAN_DEMAND(static_cast<int>(sym_->map_ptr.size()) == nsuper_ + 1);
+  if (static_cast<long>(x_.size()) != stored()) x_.assign(static_cast<size_t>(stored()), 0.0);  // (share_analysis)
   for (int t = 0; t < nsuper_; ++t) {
-    const int k1 = super_[t], nc = super_[t + 1] - k1, nr = pi_[t + 1] - pi_[t];
-    Block Lt(x_.data() + px_[t], nr, nc);
+    const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t];
+    Block Lt(x_.data() + sym_->px[t], nr, nc);
     Lt.setZero();
-    for (long e = map_ptr_[t]; e < map_ptr_[t + 1]; ++e) x_[static_cast<size_t>(map_dst_[e])] += values[map_src_[e]];
-    for (int u = up_ptr_[t]; u < up_ptr_[t + 1]; ++u) {
-      const int d = up_d_[u], p1 = up_p1_[u], p2 = up_p2_[u];
-      const int nrd = pi_[d + 1] - pi_[d], ncd = super_[d + 1] - super_[d];
-      const ConstBlock Ld(x_.data() + px_[d], nrd, ncd);
+    for (long e = sym_->map_ptr[t]; e < sym_->map_ptr[t + 1]; ++e) x_[static_cast<size_t>(sym_->map_dst[e])] += values[sym_->map_src[e]];
+    for (int u = sym_->up_ptr[t]; u < sym_->up_ptr[t + 1]; ++u) {
+      const int d = sym_->up_d[u], p1 = sym_->up_p1[u], p2 = sym_->up_p2[u];
+      const int nrd = sym_->pi[d + 1] - sym_->pi[d], ncd = sym_->super[d + 1] - sym_->super[d];
+      const ConstBlock Ld(x_.data() + sym_->px[d], nrd, ncd);
       const int m = nrd - p1, w = p2 - p1;
-      const int* rel = rel_.data() + up_rel_[u];
-      if (up_contig_[u]) {
+      const int* rel = sym_->rel.data() + sym_->up_rel[u];
+      if (sym_->up_contig[u]) {
         // the descendant's rows are consecutive rows of t: subtract in place (the part above the
         // diagonal of t's diagonal block is computed too and never read)
         sub_abt_lower(Lt.block(rel[0], rel[0], m, w), Ld.middleRows(p1, m), Ld.middleRows(p1, w), level());
@@ -681,15 +696,15 @@ int SupernodalLlt::factorize(const double* values) {
 }
 
 void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
-  const int k1 = super_[t], nc = super_[t + 1] - k1, nr = pi_[t + 1] - pi_[t], nb = nr - nc;
-  const ConstBlock Lt(x_.data() + px_[t], nr, nc);
+  const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t], nb = nr - nc;
+  const ConstBlock Lt(x_.data() + sym_->px[t], nr, nc);
   auto X1 = X.middleRows(k1, nc);
   lower_solve(Lt.topRows(nc), X1, false, level());
   if (nb == 0) return;
   const Eigen::Index ncols = X.cols();
   Block W(scratch(nb * ncols), nb, ncols);
   sub_ab(W, Lt.bottomRows(nb), X1, level(), true);  // W = −L21 X1
-  const int* below = s_.data() + pi_[t] + nc;
+  const int* below = sym_->s.data() + sym_->pi[t] + nc;
   for (int i = 0; i < nb; ++i) X.row(below[i]) += W.row(i);
 }
 
@@ -704,7 +719,7 @@ void SupernodalLlt::lower_solve_in_place(Ref<MatX> X) {
   // (L₁₁⁻¹ 0 = 0, nothing to subtract below): skipped, which is exact. Right-hand sides that
   // live on the rows eliminated last (the corrective motion's Hᵀλ) reach only the trailing ones.
   for (int t = 0; t < nsuper_; ++t) {
-    const int k1 = super_[t], nc = super_[t + 1] - k1;
+    const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1;
     if ((X.middleRows(k1, nc).array() == 0.0).all()) continue;
     forward_supernode(t, X);
   }
@@ -714,12 +729,12 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
   HYPLAN_DEMAND(X.rows() == n_);
   const Eigen::Index ncols = X.cols();
   for (int t = nsuper_ - 1; t >= 0; --t) {
-    const int k1 = super_[t], nc = super_[t + 1] - k1, nr = pi_[t + 1] - pi_[t], nb = nr - nc;
-    const ConstBlock Lt(x_.data() + px_[t], nr, nc);
+    const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t], nb = nr - nc;
+    const ConstBlock Lt(x_.data() + sym_->px[t], nr, nc);
     auto X1 = X.middleRows(k1, nc);
     if (nb > 0) {
       Block G(scratch(nb * ncols), nb, ncols);
-      const int* below = s_.data() + pi_[t] + nc;
+      const int* below = sym_->s.data() + sym_->pi[t] + nc;
       for (int i = 0; i < nb; ++i) G.row(i) = X.row(below[i]);
 #if HYPLAN_SUPERNODAL_AVX2
       if (simd_ && ncols == 1)
@@ -736,16 +751,16 @@ void SupernodalLlt::reach(const int* nonzero_rows, int count, std::vector<int>& 
   std::fill(reached_.begin(), reached_.end(), 0);
   for (int i = 0; i < count; ++i) {
     HYPLAN_DEMAND(nonzero_rows[i] >= 0 && nonzero_rows[i] < n_);
-    reached_[static_cast<size_t>(supermap_[nonzero_rows[i]])] = 1;
+    reached_[static_cast<size_t>(sym_->supermap[nonzero_rows[i]])] = 1;
   }
   // the reach of a column of L is its path to the root; a supernode's parent holds the first row
   // below its diagonal block, and parents come later in the order
   rows.clear();
   for (int t = 0; t < nsuper_; ++t) {
     if (!reached_[static_cast<size_t>(t)]) continue;
-    const int nc = super_[t + 1] - super_[t];
-    if (pi_[t] + nc < pi_[t + 1]) reached_[static_cast<size_t>(supermap_[s_[pi_[t] + nc]])] = 1;
-    for (int k = super_[t]; k < super_[t + 1]; ++k) rows.push_back(k);
+    const int nc = sym_->super[t + 1] - sym_->super[t];
+    if (sym_->pi[t] + nc < sym_->pi[t + 1]) reached_[static_cast<size_t>(sym_->supermap[sym_->s[sym_->pi[t] + nc]])] = 1;
+    for (int k = sym_->super[t]; k < sym_->super[t + 1]; ++k) rows.push_back(k);
   }
 }
 
@@ -762,11 +777,11 @@ void SupernodalLlt::forward_in_place(Ref<MatX> X, std::vector<int>& rows) {
   if (X.cols() == 0) return;
   for (int k = 0; k < n_; ++k) active_[k] = X.row(k).cwiseAbs().maxCoeff() > 0 ? 1 : 0;
   for (int t = 0; t < nsuper_; ++t) {
-    const int k1 = super_[t], k2 = super_[t + 1];
+    const int k1 = sym_->super[t], k2 = sym_->super[t + 1];
     if (std::find(active_.begin() + k1, active_.begin() + k2, 1) == active_.begin() + k2) continue;
     forward_supernode(t, X);
     for (int k = k1; k < k2; ++k) rows.push_back(k);
-    for (int p = pi_[t] + (k2 - k1); p < pi_[t + 1]; ++p) active_[s_[p]] = 1;
+    for (int p = sym_->pi[t] + (k2 - k1); p < sym_->pi[t + 1]; ++p) active_[sym_->s[p]] = 1;
   }
 }
 

@@ -17,6 +17,7 @@
 /// every descendant supernode whose rows reach it (one dense product each), factor the diagonal
 /// block (dense Cholesky) and solve for the block below it.
 
+#include <memory>
 #include <vector>
 
 #include "hyplan/core/types.hpp"
@@ -64,6 +65,11 @@ class SupernodalLlt {
   void reach(const int* nonzero_rows, int count, std::vector<int>& rows);
   void forward_reached(Ref<MatX> X);
 
+  /// This factor's analysis becomes `other`'s (shared, not copied: it is read-only once built),
+  /// with its kernel settings; the numeric factor starts empty and is allocated by the next
+  /// factorize(). The factor is then the same, bit for bit, as `other`'s of the same values.
+  void share_analysis(const SupernodalLlt& other);
+
   /// Whether this processor has AVX2 and FMA: the update products then run in hand-written AVX2
   /// kernels (on by default; the rest of the build targets baseline x86-64). Results differ from
   /// the portable path by rounding only (fused multiply-adds); run to run they are identical.
@@ -87,7 +93,7 @@ class SupernodalLlt {
   int rows() const { return n_; }
   int supernodes() const { return nsuper_; }
   /// Stored entries (the full diagonal blocks included).
-  long stored() const { return static_cast<long>(x_.size()); }
+  long stored() const { return sym_->px.empty() ? 0 : static_cast<long>(sym_->px.back()); }
   /// The factor's values in CHOLMOD's supernodal layout. Above the diagonal of each supernode's
   /// diagonal block they are scratch (partial products, never read), not zeros.
   const std::vector<double>& values() const { return x_; }
@@ -102,17 +108,22 @@ class SupernodalLlt {
 
   bool simd_ = simd_available();
   bool wide_ = wide_pays();
-  std::vector<int> super_, pi_, px_, s_, supermap_;
-  // updates of supernode t: [up_ptr_[t], up_ptr_[t+1]), each from descendant up_d_ with its rows
-  // [up_p1_, up_p2_) inside t's columns; the relative positions in t of the descendant's rows from
-  // up_p1_ on are at rel_[up_rel_ …]; up_contig_: those positions are consecutive (one block)
-  std::vector<int> up_ptr_, up_d_, up_p1_, up_p2_, up_contig_;
-  std::vector<long> up_rel_;
-  std::vector<int> rel_;
-  std::vector<double> x_;
-  // the value map grouped by supernode: entries [map_ptr_[t], map_ptr_[t+1]) add value
-  // map_src_[e] at x_[map_dst_[e]]
-  std::vector<long> map_ptr_, map_src_, map_dst_;
+  // The analysis: the symbolic factor, the update schedule and the value map. Read-only once
+  // built, so solvers that copy an analysis (share_analysis) share one instance.
+  struct Symbolic {
+    std::vector<int> super, pi, px, s, supermap;
+    // updates of supernode t: [up_ptr[t], up_ptr[t+1]), each from descendant up_d with its rows
+    // [up_p1, up_p2) inside t's columns; the relative positions in t of the descendant's rows
+    // from up_p1 on are at rel[up_rel …]; up_contig: those positions are consecutive (one block)
+    std::vector<int> up_ptr, up_d, up_p1, up_p2, up_contig;
+    std::vector<long> up_rel;
+    std::vector<int> rel;
+    // the value map grouped by supernode: entries [map_ptr[t], map_ptr[t+1]) add value
+    // map_src[e] at x_[map_dst[e]]
+    std::vector<long> map_ptr, map_src, map_dst;
+  };
+  std::shared_ptr<Symbolic> sym_ = std::make_shared<Symbolic>();
+  std::vector<double> x_;  // the numeric factor (allocated by the first factorize())
   std::vector<double> work_;  // products (factorize) and gathered rows (solves)
   std::vector<char> active_;
   std::vector<char> reached_;  // per supernode, set by reach()

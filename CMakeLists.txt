@@ -77,8 +77,9 @@ target_compile_options(hyplan PRIVATE -Wall -Wextra)
 # polar_rotation and its four-lane AVX2 twin must round alike: no fused multiply-adds in either
 # (the default -ffp-contract=fast would fuse the scalar one's under -march=native)
 set_source_files_properties(src/fem/corotational_hex.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-# Precompiled headers: only outside headers that every build needs anyway, so a missing include in a
-# hyplan source still fails a build without them (the sanitized build of scripts/test_sanitized.sh).
+# Precompiled headers: only outside headers that every build needs anyway. They hide a missing
+# #include of them in a hyplan source; the sanitized build (scripts/test_sanitized.sh) has them
+# off, but as a unity build it checks only the first source of each batch of 8 alone.
 set(HYPLAN_PCH_HEADERS <Eigen/Dense> <Eigen/SparseCore> <algorithm> <cmath> <memory> <string> <vector>)
 if(HYPLAN_PCH)
   target_precompile_headers(hyplan PRIVATE ${HYPLAN_PCH_HEADERS})

@@ -29,7 +29,8 @@ bool cpu_has_avx512f() {
 
 #if defined(__x86_64__)
 namespace {
-constexpr int kFmaSteps = 4000;
+constexpr int kFmaSteps = 40000;  // ~50 µs per timing: a lower clock for 512-bit code (it sets in
+                                   // within some µs on the processors that have one) shows in it
 // seconds for kFmaSteps × 8 dependent-free FMAs on 4- or 8-wide vectors (the result is kept, so
 // the loop is not removed)
 __attribute__((target("avx2,fma"))) double time_fma256(double& sink) {
@@ -73,7 +74,7 @@ bool cpu_wide_fma_pays() {
   static const bool yes = [] {
     if (!cpu_has_avx2_fma() || !cpu_has_avx512f()) return false;
     double sink = 0, t256 = 1e300, t512 = 1e300;
-    for (int round = 0; round < 12; ++round) {  // alternately, best of each
+    for (int round = 0; round < 6; ++round) {  // alternately, best of each
       t256 = std::min(t256, time_fma256(sink));
       t512 = std::min(t512, time_fma512(sink));
     }

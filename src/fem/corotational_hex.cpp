@@ -112,7 +112,8 @@ bool polar_newton(const double* F, double* R) {
     double change = 0;
     for (int k = 0; k < 9; ++k) {
       const double rn = 0.5 * (zeta * R[k] + C[k] / zeta);
-      change = std::max(change, std::abs(rn - R[k]));
+      const double x = std::abs(rn - R[k]);
+      if (std::isnan(x) || x > change) change = x;  // the largest step, NaN once any step is NaN
       R[k] = rn;
     }
     if (change <= 4 * kEps || 4.5 * std::sqrt(inv2) * change * change <= kEps) return true;
@@ -169,9 +170,9 @@ __attribute__((target("avx2"))) int polar_newton4(const double* const F[4], doub
     __m256d change = _mm256_setzero_pd();
     for (int k = 0; k < 9; ++k) {
       const __m256d rn = _mm256_mul_pd(half, _mm256_add_pd(_mm256_mul_pd(zeta, r[k]), _mm256_div_pd(c[k], zeta)));
-      // std::max(change, x) = change < x ? x : change (a NaN x leaves change as it is)
+      // change = x where x is NaN or x > change (polar_newton's update: a NaN sticks)
       const __m256d x = _mm256_and_pd(_mm256_sub_pd(rn, r[k]), abs_mask);
-      change = _mm256_blendv_pd(change, x, _mm256_cmp_pd(change, x, _CMP_LT_OQ));
+      change = _mm256_blendv_pd(change, x, _mm256_or_pd(_mm256_cmp_pd(x, x, _CMP_UNORD_Q), _mm256_cmp_pd(x, change, _CMP_GT_OQ)));
       r[k] = _mm256_blendv_pd(rn, r[k], done);
     }
     const __m256d quad = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(c45, _mm256_sqrt_pd(inv2)), change), change);

@@ -194,9 +194,12 @@ __attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, In
     auto columns = [&]<int NR>(Index j) {
       for (Index i = lower ? j / 16 * 16 : 0; i < m16; i += 16)
         tile16_sub<NR>(kc, Ak + i, lda, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
+      // the rows past the 16-row tiles by the AVX2 tiles, at most 4 columns at a time (8 would need
+      // more than the 16 ymm registers AVX2 code can name)
       for (Index i = std::max(m16, lower ? j / 8 * 8 : 0); i < m; i += 8)
-        tile_sub<NR>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + j * bj, bp, bj, C + i + j * ldc, ldc,
-                     ow);
+        for (Index jj = j; jj < j + NR; jj += std::min(NR, 4))
+          tile_sub<(NR < 4 ? NR : 4)>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + jj * bj, bp, bj,
+                                      C + i + jj * ldc, ldc, ow);
     };
     Index j = 0;
     for (; j + 8 <= n; j += 8) columns.template operator()<8>(j);
@@ -477,7 +480,6 @@ void SupernodalLlt::analyze(int n, int nsuper, const int* super, const int* pi, 
   // built aside: a rejected analysis leaves this factor as it was
   SupernodalLlt next;
   next.simd_ = simd_;
-  next.wide_ = wide_;
   next.wide_ = wide_;
   next.build(n, nsuper, super, pi, px, s);
   *this = std::move(next);

@@ -257,3 +257,20 @@ TEST(CorotationalHex, BatchedPolarRotationsGiveTheSameBits) {
   }
   EXPECT_GT(checked, 300);
 }
+
+// F far from unit scale (1e-78 … 1e100: ζ of the first step under- or overflows and the iterate
+// turns to NaN): the iteration must not take a NaN iterate for converged; the SVD then gives the
+// rotation, scalar and batched alike.
+TEST(CorotationalHex, PolarRotationOfExtremeScalesIsTheRotation) {
+  const Mat3 Q = Eigen::AngleAxisd(0.3, Vec3::UnitZ()).toRotationMatrix();
+  std::vector<Mat3> F;
+  for (double s : {1.0, 1e-70, 1e-78, 1e90, 1e100, 1e-150, 1e150}) F.push_back(s * Q * Vec3(1.0, 1.0, 1.1).asDiagonal());
+  std::vector<Mat3> R(F.size());
+  polar_rotations(F.data(), static_cast<int>(F.size()), R.data());
+  for (size_t e = 0; e < F.size(); ++e) {
+    const Mat3 one = polar_rotation(F[e]);
+    ASSERT_TRUE(one.allFinite()) << "scale " << F[e](2, 2) << ":\n" << one;
+    EXPECT_LT((one - Q).lpNorm<Eigen::Infinity>(), 1e-12) << e;
+    EXPECT_TRUE((R[e].array() == one.array()).all()) << e;
+  }
+}

@@ -124,6 +124,10 @@ TEST(SupernodalLlt, FactorEqualsCholmodsSupernodalFactor) {
       MatX X = B;
       sn.solve_in_place(X);
       EXPECT_LT((X - Xd).cwiseAbs().maxCoeff(), 1e-11 * Xd.cwiseAbs().maxCoeff()) << "trial " << trial << ", simd " << simd;
+      // one right-hand side (the back substitution's own single-column kernel)
+      MatX x1 = B.col(0);
+      sn.solve_in_place(x1);
+      EXPECT_LT((x1 - Xd.col(0)).cwiseAbs().maxCoeff(), 1e-11 * Xd.col(0).cwiseAbs().maxCoeff()) << "trial " << trial << ", simd " << simd;
       // the forward solve alone with right-hand sides on a few late rows: the supernodes they do
       // not reach are skipped, the result is still L⁻¹B (natural ordering: L is A's own factor)
       MatX Bs = MatX::Zero(n, 3);
@@ -329,4 +333,39 @@ TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
     cholmod_free_factor(&L, &c);
   }
   cholmod_finish(&c);
+}
+
+// The wide tiles on one dense 400-column supernode: updates of more than one 256-deep chunk (the
+// panels from column 256 on), the same bits as the AVX2 tiles, and the right factor.
+TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
+  if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
+  const int n = 400;
+  std::mt19937 g(25);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  MatX M(n, n);
+  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
+  const MatX A = M * M.transpose() / n + MatX::Identity(n, n);
+  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
+  std::vector<int> rows(n);
+  std::iota(rows.begin(), rows.end(), 0);
+  std::vector<SupernodalLlt> sn(2);
+  MatX X[2];
+  const MatX B = MatX::Random(n, 2);
+  for (int w = 0; w < 2; ++w) {
+    sn[w].use_wide(w == 1);
+    sn[w].analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+    std::vector<long> dest(static_cast<size_t>(n) * n, -1);
+    for (int j = 0; j < n; ++j)
+      for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn[w].position(i, j);
+    ASSERT_EQ(sn[w].factorize(A.data(), dest.data(), static_cast<long>(dest.size())), -1);
+    X[w] = B;
+    sn[w].solve_in_place(X[w]);
+  }
+  long differ = 0;
+  for (int j = 0; j < n; ++j)
+    for (int i = j; i < n; ++i) differ += sn[0].values()[static_cast<size_t>(j) * n + i] != sn[1].values()[static_cast<size_t>(j) * n + i];
+  EXPECT_EQ(differ, 0);
+  EXPECT_TRUE((X[0].array() == X[1].array()).all());
+  const MatX Xd = A.llt().solve(B);
+  EXPECT_LT((X[1] - Xd).cwiseAbs().maxCoeff(), 1e-12 * Xd.cwiseAbs().maxCoeff());
 }

@@ -67,8 +67,9 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
 // result — every needle entry point within the 0.1 mm alignment tolerance of the exact run's.
 // Each run stops at the first frame within that tolerance, and the needle's direction about the
 // target is free, so two runs that stop at different frames may differ by up to about it.
-// Measured: ≤ 0.0006 mm in the Release build (the same frame counts); in the -O1 sanitized build
-// rounding made T2's exact run stop three frames earlier, 0.053 mm apart.
+// So: within 0.01 mm (a tenth of the tolerance) when both stop at the same frame, within the
+// tolerance otherwise. Measured: ≤ 0.0006 mm in the Release build (the same frame counts); in
+// the -O1 sanitized build rounding made T2's exact run stop three frames earlier, 0.053 mm apart.
 TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
   const PlanRun exact = run_default();
   const PlanRun kept = run_default({"patient.tangent_refresh_angle=0.05"});
@@ -84,7 +85,8 @@ TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
     const double d = (*b.needle.entry_P - *a.needle.entry_P).norm();
     std::printf("  %s: entry points %.2e m apart, alignment %.3e / %.3e m\n", a.name.c_str(), d,
                 a.alignment_error, b.alignment_error);
-    EXPECT_LE(d, 1e-4);
+    EXPECT_LE(d, a.alignment.frames == b.alignment.frames ? 1e-5 : 1e-4)
+        << a.alignment.frames << " / " << b.alignment.frames << " alignment frames";
     max_d = std::max(max_d, d);
     std::printf("     tissue factorizations over %d / %d alignment frames: %d exact, %d kept\n",
                 a.alignment.frames, b.alignment.frames, a.alignment.tissue_factorizations,

@@ -588,6 +588,7 @@ bool SupernodalLlt::wide_pays() { return wide_available() && cpu_wide_fma_pays()
 void SupernodalLlt::use_wide(bool on) { wide_ = on && wide_available(); }
 
 long SupernodalLlt::position(int row, int col) const {
+  if (!sym_) return -1;
   if (col < 0 || col >= n_ || row < col || row >= n_) return -1;
   const int t = sym_->supermap[col];
   const int* first = sym_->s.data() + sym_->pi[t];
@@ -604,6 +605,7 @@ double* SupernodalLlt::scratch(Eigen::Index size) {
 }
 
 void SupernodalLlt::share_analysis(const SupernodalLlt& other) {
+  HYPLAN_DEMAND(other.sym_ != nullptr);  // (a moved-from factor has no analysis)
   if (&other == this) return;
   n_ = other.n_;
   nsuper_ = other.nsuper_;
@@ -617,6 +619,7 @@ void SupernodalLlt::share_analysis(const SupernodalLlt& other) {
 }
 
 void SupernodalLlt::set_value_map(const long* dest, long count) {
+  HYPLAN_DEMAND(sym_ != nullptr);
   const long size = stored();
   for (long k = 0; k < count; ++k)  // checked first: a rejected map leaves the previous one
     HYPLAN_THROW_UNLESS(dest[k] < size, "SupernodalLlt: value " << k << " goes to place " << dest[k]
@@ -665,7 +668,7 @@ inline void scatter_add(double* __restrict col, const int* __restrict rel, const
 }  // namespace
 
 int SupernodalLlt::factorize(const double* values) {
-  HYPLAN_DEMAND(static_cast<int>(sym_->map_ptr.size()) == nsuper_ + 1);
+  HYPLAN_DEMAND(sym_ != nullptr && static_cast<int>(sym_->map_ptr.size()) == nsuper_ + 1);
   if (static_cast<long>(x_.size()) != stored()) x_.assign(static_cast<size_t>(stored()), 0.0);  // (share_analysis)
   for (int t = 0; t < nsuper_; ++t) {
     const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t];
@@ -716,6 +719,7 @@ void SupernodalLlt::solve_in_place(Ref<MatX> X) {
 }
 
 void SupernodalLlt::lower_solve_in_place(Ref<MatX> X) {
+  HYPLAN_DEMAND(sym_ != nullptr && static_cast<long>(x_.size()) == stored());  // factorized
   HYPLAN_DEMAND(X.rows() == n_);
   // a supernode whose rows of X are all zero when its turn comes would leave X as it is
   // (L₁₁⁻¹ 0 = 0, nothing to subtract below): skipped, which is exact. Right-hand sides that
@@ -728,6 +732,7 @@ void SupernodalLlt::lower_solve_in_place(Ref<MatX> X) {
 }
 
 void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
+  HYPLAN_DEMAND(sym_ != nullptr && static_cast<long>(x_.size()) == stored());  // factorized
   HYPLAN_DEMAND(X.rows() == n_);
   const Eigen::Index ncols = X.cols();
   for (int t = nsuper_ - 1; t >= 0; --t) {
@@ -750,6 +755,7 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
 }
 
 void SupernodalLlt::reach(const int* nonzero_rows, int count, std::vector<int>& rows) {
+  HYPLAN_DEMAND(sym_ != nullptr);
   std::fill(reached_.begin(), reached_.end(), 0);
   for (int i = 0; i < count; ++i) {
     HYPLAN_DEMAND(nonzero_rows[i] >= 0 && nonzero_rows[i] < n_);
@@ -767,6 +773,7 @@ void SupernodalLlt::reach(const int* nonzero_rows, int count, std::vector<int>& 
 }
 
 void SupernodalLlt::forward_reached(Ref<MatX> X) {
+  HYPLAN_DEMAND(sym_ != nullptr && static_cast<long>(x_.size()) == stored());  // factorized
   HYPLAN_DEMAND(X.rows() == n_);
   if (X.cols() == 0) return;
   for (int t = 0; t < nsuper_; ++t)
@@ -774,6 +781,7 @@ void SupernodalLlt::forward_reached(Ref<MatX> X) {
 }
 
 void SupernodalLlt::forward_in_place(Ref<MatX> X, std::vector<int>& rows) {
+  HYPLAN_DEMAND(sym_ != nullptr && static_cast<long>(x_.size()) == stored());  // factorized
   HYPLAN_DEMAND(X.rows() == n_);
   rows.clear();
   if (X.cols() == 0) return;

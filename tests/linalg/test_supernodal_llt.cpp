@@ -335,11 +335,13 @@ TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
   cholmod_finish(&c);
 }
 
-// The wide tiles on one dense 400-column supernode: updates of more than one 256-deep chunk (the
-// panels from column 256 on), the same bits as the AVX2 tiles, and the right factor.
+// The wide tiles on one dense 517-column supernode: the panel updates from column 320 on are
+// 256+ deep (two depth chunks) with ≥ 128 rows below, and no row count is a multiple of 16 (the
+// AVX2 tail of every wide product runs); the same bits as the AVX2 tiles, and the right factor.
+// (A review counted the kernel's calls: 400 columns had given no product deeper than 256.)
 TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
   if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
-  const int n = 400;
+  const int n = 517;
   std::mt19937 g(25);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   MatX M(n, n);
@@ -368,4 +370,41 @@ TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
   EXPECT_TRUE((X[0].array() == X[1].array()).all());
   const MatX Xd = A.llt().solve(B);
   EXPECT_LT((X[1] - Xd).cwiseAbs().maxCoeff(), 1e-12 * Xd.cwiseAbs().maxCoeff());
+}
+
+// Shared and moved analyses: a factor that shares another's analysis factorizes to the same bits;
+// a moved-from factor holds no analysis (stored() 0, no positions) until analyze() is called
+// again, after which it factorizes as before.
+TEST(SupernodalLlt, SharedAndMovedFromAnalyses) {
+  const int n = 50;
+  std::mt19937 g(26);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  MatX M(n, n);
+  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
+  const MatX A = M * M.transpose() / n + MatX::Identity(n, n);
+  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
+  std::vector<int> rows(n);
+  std::iota(rows.begin(), rows.end(), 0);
+  auto factor = [&](SupernodalLlt& sn) {
+    std::vector<long> dest(static_cast<size_t>(n) * n, -1);
+    for (int j = 0; j < n; ++j)
+      for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn.position(i, j);
+    return sn.factorize(A.data(), dest.data(), static_cast<long>(dest.size()));
+  };
+  SupernodalLlt a;
+  a.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+  ASSERT_EQ(factor(a), -1);
+  SupernodalLlt b;
+  b.share_analysis(a);
+  EXPECT_EQ(b.stored(), a.stored());
+  ASSERT_EQ(factor(b), -1);  // its own value map: the shared analysis is copied first
+  EXPECT_EQ(b.values(), a.values());
+  ASSERT_EQ(factor(a), -1);  // a's analysis is still its own
+  SupernodalLlt c = std::move(a);
+  EXPECT_EQ(a.stored(), 0);
+  EXPECT_EQ(a.position(0, 0), -1);
+  EXPECT_EQ(c.values(), b.values());
+  a.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+  ASSERT_EQ(factor(a), -1);
+  EXPECT_EQ(a.values(), b.values());
 }

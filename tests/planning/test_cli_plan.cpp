@@ -176,9 +176,10 @@ TEST(CliSweep, SigintWritesAnIncompleteSummary) {
   fs::remove_all(out);
 }
 
-// hyplan bench: the JSON it prints counts the frames it ran (--frames stops inside the insertion),
-// splits a frame into parts that add up to at most the frame (the parts are timed inside it), and
-// names the factor kernels; a bad scene is exit code 2. (Its figures are speeds: not asserted.)
+// hyplan bench: the JSON it prints counts the frames it ran (--frames 12 stops inside the
+// insertion, --frames 80 in the first target's alignment, which runs on the insertion's copied
+// analyses), gives non-negative split parts and names the factor kernels of a factorized
+// workspace; a bad scene is exit code 2. (Its figures are speeds: not asserted.)
 TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
   const fs::path out = tmpdir("bench");
   fs::create_directories(out);
@@ -201,6 +202,13 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
     EXPECT_GT(j["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
     EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
   }
+  // into the first alignment (the insertion takes 66 frames): the factors are the target's
+  const int rc2 = std::system((kCli + " bench " + kScene + " --frames 80 > " + (out / "bench80.json").string()).c_str());
+  ASSERT_TRUE(WIFEXITED(rc2) && WEXITSTATUS(rc2) == 0);
+  const auto j80 = nlohmann::json::parse(slurp(out / "bench80.json"));
+  EXPECT_EQ(j80["frames"], 80);
+  EXPECT_EQ(j80["tissue_factorizations"].get<long>() + j80["tissue_assemblies_skipped"].get<long>(), 80);
+  for (const char* side : {"arm", "tissue"}) EXPECT_GT(j80["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
   EXPECT_EQ(run(kCli + " bench " + kScene + " --set patient.grid_nodes=[1,2,3]"), 2);
   EXPECT_EQ(run(kCli + " bench " + (out / "missing.yaml").string()), 2);
   fs::remove_all(out);

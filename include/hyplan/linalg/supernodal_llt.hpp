@@ -10,7 +10,11 @@
 ///
 /// Everything the numeric phase needs (the update schedule between supernodes, the relative row
 /// maps, the scratch block) is built by analyze(): factorize() and the solves do not allocate
-/// (the solves' gather buffers grow with the largest column count seen, then stay).
+/// (the solves' gather buffers grow with the largest column count seen, then stay), except the
+/// first factorize() after share_analysis(), which allocates the numeric factor. The analysis is
+/// read-only once built and may be shared by copies (share_analysis, copy construction); share
+/// it within one thread only (a new value map on a shared analysis copies it first, and that
+/// check is not synchronized). A moved-from factor holds no analysis: analyze() it again.
 ///
 /// The algorithm is the left-looking supernodal one (Ng & Peyton 1993; CHOLMOD's
 /// super_numeric): for each supernode in order, gather the entries of S, subtract the updates of
@@ -93,7 +97,7 @@ class SupernodalLlt {
   int rows() const { return n_; }
   int supernodes() const { return nsuper_; }
   /// Stored entries (the full diagonal blocks included).
-  long stored() const { return sym_->px.empty() ? 0 : static_cast<long>(sym_->px.back()); }
+  long stored() const { return !sym_ || sym_->px.empty() ? 0 : static_cast<long>(sym_->px.back()); }
   /// The factor's values in CHOLMOD's supernodal layout. Above the diagonal of each supernode's
   /// diagonal block they are scratch (partial products, never read), not zeros.
   const std::vector<double>& values() const { return x_; }

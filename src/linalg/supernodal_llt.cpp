@@ -576,8 +576,7 @@ void SupernodalLlt::use_simd(bool on) { simd_ = on && cpu_has_avx2_fma(); }
 
 bool SupernodalLlt::wide_available() {
 #if HYPLAN_SUPERNODAL_AVX2
-  static const bool yes = cpu_has_avx2_fma() && __builtin_cpu_supports("avx512f");
-  return yes;
+  return cpu_has_avx2_fma() && cpu_has_avx512f();
 #else
   return false;
 #endif

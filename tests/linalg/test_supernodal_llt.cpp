@@ -49,6 +49,31 @@ SpMat random_spd(int n, int degree, int cliques, int clique, std::mt19937& g) {
   return A;
 }
 
+// A random dense SPD matrix M Mᵀ / n + I (the entries of M uniform in [−1, 1], column by column).
+MatX random_dense_spd(int n, std::mt19937& g) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  MatX M(n, n);
+  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
+  return M * M.transpose() / n + MatX::Identity(n, n);
+}
+
+// One dense supernode holding all n columns (rows 0 … n−1).
+void analyze_dense(SupernodalLlt& sn, int n) {
+  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
+  std::vector<int> rows(static_cast<size_t>(n));
+  std::iota(rows.begin(), rows.end(), 0);
+  sn.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+}
+
+// factorize() of a dense column-major A (its lower triangle) on analyze_dense's analysis.
+int factorize_dense(SupernodalLlt& sn, const MatX& A) {
+  const int n = static_cast<int>(A.rows());
+  std::vector<long> dest(static_cast<size_t>(n) * n, -1);
+  for (int j = 0; j < n; ++j)
+    for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn.position(i, j);
+  return sn.factorize(A.data(), dest.data(), static_cast<long>(dest.size()));
+}
+
 // A CHOLMOD view of A's lower triangle (stype −1)
 cholmod_sparse lower_view(const SpMat& A) {
   cholmod_sparse v{};
@@ -195,13 +220,7 @@ TEST(SupernodalLlt, RandomPatternsMatchDenseCholesky) {
 TEST(SupernodalLlt, WideSupernodeSolvesAndReportsTheFailingColumn) {
   const int n = 300;
   std::mt19937 g(23);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  MatX M(n, n);
-  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
-  MatX A = M * M.transpose() / n + MatX::Identity(n, n);
-  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
-  std::vector<int> rows(n);
-  std::iota(rows.begin(), rows.end(), 0);
+  const MatX A = random_dense_spd(n, g);
   const MatX B0 = MatX::Random(n, 3);
   const MatX Xd = A.llt().solve(B0);
   const MatX Yd = A.llt().matrixL().solve(B0);
@@ -209,12 +228,9 @@ TEST(SupernodalLlt, WideSupernodeSolvesAndReportsTheFailingColumn) {
     if (simd && !SupernodalLlt::simd_available()) continue;
     SupernodalLlt sn;
     sn.use_simd(simd);
-    sn.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+    analyze_dense(sn, n);
     EXPECT_EQ(sn.stored(), static_cast<long>(n) * n);
-    std::vector<long> dest(static_cast<size_t>(n) * n, -1);
-    for (int j = 0; j < n; ++j)
-      for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn.position(i, j);
-    ASSERT_EQ(sn.factorize(A.data(), dest.data(), static_cast<long>(dest.size())), -1);
+    ASSERT_EQ(factorize_dense(sn, A), -1);
     MatX B = B0;
     sn.solve_in_place(B);
     EXPECT_LT((B - Xd).cwiseAbs().maxCoeff(), 1e-12 * Xd.cwiseAbs().maxCoeff()) << "simd " << simd;
@@ -225,14 +241,11 @@ TEST(SupernodalLlt, WideSupernodeSolvesAndReportsTheFailingColumn) {
     EXPECT_EQ(static_cast<int>(reached.size()), n);
   }
   SupernodalLlt sn;
-  sn.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
-  std::vector<long> dest(static_cast<size_t>(n) * n, -1);
-  for (int j = 0; j < n; ++j)
-    for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn.position(i, j);
+  analyze_dense(sn, n);
   // the leading 150×150 minor stays SPD, the 151st is not: column 150 fails
   MatX Bad = A;
   Bad(150, 150) = -1.0;
-  EXPECT_EQ(sn.factorize(Bad.data(), dest.data(), static_cast<long>(dest.size())), 150);
+  EXPECT_EQ(factorize_dense(sn, Bad), 150);
 }
 
 // Inconsistent symbolic arrays are input errors, not undefined behaviour.
@@ -343,23 +356,14 @@ TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
   if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
   const int n = 517;
   std::mt19937 g(25);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  MatX M(n, n);
-  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
-  const MatX A = M * M.transpose() / n + MatX::Identity(n, n);
-  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
-  std::vector<int> rows(n);
-  std::iota(rows.begin(), rows.end(), 0);
+  const MatX A = random_dense_spd(n, g);
   std::vector<SupernodalLlt> sn(2);
   MatX X[2];
   const MatX B = MatX::Random(n, 2);
   for (int w = 0; w < 2; ++w) {
     sn[w].use_wide(w == 1);
-    sn[w].analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
-    std::vector<long> dest(static_cast<size_t>(n) * n, -1);
-    for (int j = 0; j < n; ++j)
-      for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn[w].position(i, j);
-    ASSERT_EQ(sn[w].factorize(A.data(), dest.data(), static_cast<long>(dest.size())), -1);
+    analyze_dense(sn[w], n);
+    ASSERT_EQ(factorize_dense(sn[w], A), -1);
     X[w] = B;
     sn[w].solve_in_place(X[w]);
   }
@@ -378,21 +382,10 @@ TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
 TEST(SupernodalLlt, SharedAndMovedFromAnalyses) {
   const int n = 50;
   std::mt19937 g(26);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  MatX M(n, n);
-  for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
-  const MatX A = M * M.transpose() / n + MatX::Identity(n, n);
-  const std::vector<int> super{0, n}, pi{0, n}, px{0, n * n};
-  std::vector<int> rows(n);
-  std::iota(rows.begin(), rows.end(), 0);
-  auto factor = [&](SupernodalLlt& sn) {
-    std::vector<long> dest(static_cast<size_t>(n) * n, -1);
-    for (int j = 0; j < n; ++j)
-      for (int i = j; i < n; ++i) dest[static_cast<size_t>(j) * n + i] = sn.position(i, j);
-    return sn.factorize(A.data(), dest.data(), static_cast<long>(dest.size()));
-  };
+  const MatX A = random_dense_spd(n, g);
+  auto factor = [&](SupernodalLlt& sn) { return factorize_dense(sn, A); };
   SupernodalLlt a;
-  a.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+  analyze_dense(a, n);
   ASSERT_EQ(factor(a), -1);
   SupernodalLlt b;
   b.share_analysis(a);
@@ -404,7 +397,7 @@ TEST(SupernodalLlt, SharedAndMovedFromAnalyses) {
   EXPECT_EQ(a.stored(), 0);
   EXPECT_EQ(a.position(0, 0), -1);
   EXPECT_EQ(c.values(), b.values());
-  a.analyze(n, 1, super.data(), pi.data(), px.data(), rows.data());
+  analyze_dense(a, n);
   ASSERT_EQ(factor(a), -1);
   EXPECT_EQ(a.values(), b.values());
 }

@@ -183,9 +183,9 @@ TEST(CliSweep, SigintWritesAnIncompleteSummary) {
 TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
   const fs::path out = tmpdir("bench");
   fs::create_directories(out);
-  const int rc = std::system((kCli + " bench " + kScene + " --frames 12 > " + (out / "bench.json").string()).c_str());
-  ASSERT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0);
-  const auto j = nlohmann::json::parse(slurp(out / "bench.json"));
+  std::string printed;
+  ASSERT_EQ(hyplan::test::run(kCli + " bench " + kScene + " --frames 12", printed), 0);
+  const auto j = nlohmann::json::parse(printed);
   EXPECT_EQ(j["frames"], 12);
   const double median = j["median_frame_ms"], p90 = j["p90_frame_ms"];
   EXPECT_GT(median, 0.0);
@@ -203,9 +203,8 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
     EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
   }
   // into the first alignment (the insertion takes 66 frames): the factors are the target's
-  const int rc2 = std::system((kCli + " bench " + kScene + " --frames 80 > " + (out / "bench80.json").string()).c_str());
-  ASSERT_TRUE(WIFEXITED(rc2) && WEXITSTATUS(rc2) == 0);
-  const auto j80 = nlohmann::json::parse(slurp(out / "bench80.json"));
+  ASSERT_EQ(hyplan::test::run(kCli + " bench " + kScene + " --frames 80", printed), 0);
+  const auto j80 = nlohmann::json::parse(printed);
   EXPECT_EQ(j80["frames"], 80);
   EXPECT_EQ(j80["tissue_factorizations"].get<long>() + j80["tissue_assemblies_skipped"].get<long>(), 80);
   for (const char* side : {"arm", "tissue"}) EXPECT_GT(j80["factors"][side]["nnz_L"].get<double>(), 0.0) << side;

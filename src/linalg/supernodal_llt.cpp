@@ -356,81 +356,74 @@ void lower_solve(const ML& L, MX&& X, bool transposed, int simd) {
 }
 
 #if HYPLAN_SUPERNODAL_AVX2
-// X := X D⁻ᵀ for a lower-triangular D (b × b): left-looking over blocks of four columns, the
-// products by the AVX2 tile kernel, each block's own triangle row by row (compiled for AVX2 + FMA).
-template <class MX, class MD>
-__attribute__((target("avx2,fma"))) void solve_right_lt_avx2(MX&& X, const MD& D) {
-  const Index m = X.rows(), b = D.rows(), ldx = X.outerStride(), ldd = D.outerStride();
-  double* x = X.data();
-  const double* d = D.data();
-  for (Index jb = 0; jb < b; jb += 4) {
-    const Index w = std::min<Index>(4, b - jb);
-    // X[:, jb:jb+w] −= X[:, 0:jb] D[jb:jb+w, 0:jb]ᵀ   (B'(p, j) = D(jb + j, p))
-    if (jb > 0) sub_avx2(m, w, jb, x, ldx, d + jb, ldd, 1, x + jb * ldx, ldx, false);
-    if (w == 4) {
-      // the block's own triangle row by row in one pass over the rows (vectorized across rows)
-      double* x0 = x + jb * ldx;
-      double* x1 = x0 + ldx;
-      double* x2 = x1 + ldx;
-      double* x3 = x2 + ldx;
-      const double* dj = d + jb + jb * ldd;  // D(jb + r, jb + c) = dj[r + c·ldd]
-      const double i0 = 1.0 / dj[0], i1 = 1.0 / dj[1 + ldd], i2 = 1.0 / dj[2 + 2 * ldd], i3 = 1.0 / dj[3 + 3 * ldd];
-      const double l10 = dj[1], l20 = dj[2], l30 = dj[3], l21 = dj[2 + ldd], l31 = dj[3 + ldd], l32 = dj[3 + 2 * ldd];
-      for (Index i = 0; i < m; ++i) {
-        const double y0 = x0[i] * i0;
-        const double y1 = (x1[i] - l10 * y0) * i1;
-        const double y2 = (x2[i] - l20 * y0 - l21 * y1) * i2;
-        const double y3 = (x3[i] - l30 * y0 - l31 * y1 - l32 * y2) * i3;
-        x0[i] = y0, x1[i] = y1, x2[i] = y2, x3[i] = y3;
-      }
-      continue;
+// Rows [m0, m) of the Wt columns at x (column j at x + j·lda) := X L⁻ᵀ for the Wt × Wt lower
+// triangle at c (L(j, j2) = c[j + j2·lda]; inv[j] = 1 / L(j, j)), row by row:
+// y_j = (x_j − Σ_{j2<j} L(j, j2) y_j2) · inv[j], the sum as fused multiply-adds in j2 order —
+// four rows per vector, then one by one in the same operations (the bits do not depend on which).
+template <int Wt>
+__attribute__((target("avx2,fma"))) inline void solve_rows_lt(double* x, Index lda, Index m0, Index m, const double* c,
+                                                               const double* inv) {
+  double l[Wt][Wt];
+  for (int j = 0; j < Wt; ++j)
+    for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
+  Index i = m0;
+  for (; i + 4 <= m; i += 4) {
+    __m256d y[Wt];
+    for (int j = 0; j < Wt; ++j) {
+      __m256d t = _mm256_loadu_pd(x + j * lda + i);
+      for (int j2 = 0; j2 < j; ++j2) t = _mm256_fnmadd_pd(_mm256_set1_pd(l[j][j2]), y[j2], t);
+      y[j] = _mm256_mul_pd(t, _mm256_set1_pd(inv[j]));
+      _mm256_storeu_pd(x + j * lda + i, y[j]);
     }
-    for (Index c = jb; c < jb + w; ++c) {
-      double* xc = x + c * ldx;
-      for (Index c2 = jb; c2 < c; ++c2) {
-        const double l = d[c + c2 * ldd];
-        const double* xc2 = x + c2 * ldx;
-        for (Index i = 0; i < m; ++i) xc[i] -= l * xc2[i];
-      }
-      const double inv = 1.0 / d[c + c * ldd];
-      for (Index i = 0; i < m; ++i) xc[i] *= inv;
+  }
+  for (; i < m; ++i) {
+    double y[Wt];
+    for (int j = 0; j < Wt; ++j) {
+      double t = x[j * lda + i];
+      for (int j2 = 0; j2 < j; ++j2) t = std::fma(-l[j][j2], y[j2], t);
+      y[j] = t * inv[j];
+      x[j * lda + i] = y[j];
     }
   }
 }
-#endif
 
-#if HYPLAN_SUPERNODAL_AVX2
-// D := its Cholesky factor (lower triangle) for a diagonal block of at most kPanel columns:
-// right-looking, the rank-1 update of the trailing lower triangle column by column over
-// contiguous rows, so the compiler's AVX2 + FMA code does it (Eigen's unblocked factorization,
-// compiled for baseline x86-64, runs its updates as two-wide matrix-vector products). Returns −1
-// or the first column whose pivot is not a positive number.
-__attribute__((target("avx2,fma"))) Index diagonal_cholesky_avx2(double* a, Index b, Index lda) {
-  for (Index jb = 0; jb < b; jb += 4) {
-    const Index w = std::min<Index>(4, b - jb);
-    // the four columns among themselves (the earlier blocks' updates are already in)
-    for (Index j = jb; j < jb + w; ++j) {
-      double* cj = a + j * lda;
-      for (Index j2 = jb; j2 < j; ++j2) {
-        const double* c2 = a + j2 * lda;
-        const double l = c2[j];
-        for (Index i = j; i < b; ++i) cj[i] -= c2[i] * l;
+// One column panel of a supernode (`rows` rows from its diagonal, b ≤ kPanel columns, entry (i, j)
+// at a[i + j·lda]; the updates from the columns left of the panel are in): L of its b × b diagonal
+// block and of the rows below, left-looking in blocks of eight columns. Each block's columns take
+// the products of the panel's earlier columns over all its rows in one tile product (the level's
+// kernel: the same bits at each level), then its own triangle is factored column by column and
+// the rows below it solved row by row (solve_rows_lt). Returns −1 or the first column (from the
+// panel's) whose pivot is not a positive number.
+__attribute__((target("avx2,fma"))) Index panel_llt_avx2(double* a, Index lda, Index rows, Index b, int simd) {
+  constexpr Index kW = 8;
+  for (Index jb = 0; jb < b; jb += kW) {
+    const Index w = std::min(kW, b - jb), m = rows - jb;
+    double* c = a + jb + jb * lda;  // the block's diagonal entry (jb, jb)
+    if (jb > 0) (simd >= 2 && m >= 16 ? sub_avx512 : sub_avx2)(m, w, jb, a + jb, lda, a + jb, lda, 1, c, lda, true, false);
+    double inv[kW];
+    for (Index j = 0; j < w; ++j) {
+      double* cj = c + j * lda;
+      for (Index j2 = 0; j2 < j; ++j2) {
+        const double l = c[j + j2 * lda];
+        const double* c2 = c + j2 * lda;
+        for (Index i = j; i < w; ++i) cj[i] = std::fma(-c2[i], l, cj[i]);
       }
       const double djj = cj[j];
-      if (!(djj > 0.0) || !std::isfinite(djj)) return j;
-      const double d = std::sqrt(djj), inv = 1.0 / d;
+      if (!(djj > 0.0) || !std::isfinite(djj)) return jb + j;
+      const double d = std::sqrt(djj);
+      inv[j] = 1.0 / d;
       cj[j] = d;
-      for (Index i = j + 1; i < b; ++i) cj[i] *= inv;
+      for (Index i = j + 1; i < w; ++i) cj[i] *= inv[j];
     }
-    // rank-w update of the trailing lower triangle: each element read and written once
-    const double* c0 = a + jb * lda;
-    const double* c1 = w > 1 ? c0 + lda : c0;
-    const double* c2 = w > 2 ? c0 + 2 * lda : c0;
-    const double* c3 = w > 3 ? c0 + 3 * lda : c0;
-    for (Index k = jb + w; k < b; ++k) {
-      double* ck = a + k * lda;
-      const double l0 = c0[k], l1 = w > 1 ? c1[k] : 0.0, l2 = w > 2 ? c2[k] : 0.0, l3 = w > 3 ? c3[k] : 0.0;
-      for (Index i = k; i < b; ++i) ck[i] -= c0[i] * l0 + c1[i] * l1 + c2[i] * l2 + c3[i] * l3;
+    switch (w) {
+      case 8: solve_rows_lt<8>(c, lda, w, m, c, inv); break;
+      case 7: solve_rows_lt<7>(c, lda, w, m, c, inv); break;
+      case 6: solve_rows_lt<6>(c, lda, w, m, c, inv); break;
+      case 5: solve_rows_lt<5>(c, lda, w, m, c, inv); break;
+      case 4: solve_rows_lt<4>(c, lda, w, m, c, inv); break;
+      case 3: solve_rows_lt<3>(c, lda, w, m, c, inv); break;
+      case 2: solve_rows_lt<2>(c, lda, w, m, c, inv); break;
+      default: solve_rows_lt<1>(c, lda, w, m, c, inv); break;
     }
   }
   return -1;
@@ -445,13 +438,15 @@ Index panel_cholesky(Block& P, int simd) {
   for (Index k = 0; k < nc; k += kPanel) {
     const Index b = std::min(kPanel, nc - k);
     sub_abt_lower(P.block(k, k, nr - k, b), P.block(k, 0, nr - k, k), P.block(k, 0, b, k), simd);
-    auto D = P.block(k, k, b, b);
 #if HYPLAN_SUPERNODAL_AVX2
-    const Index info = simd ? diagonal_cholesky_avx2(D.data(), b, D.outerStride())
-                            : Eigen::internal::llt_inplace<double, Eigen::Lower>::unblocked(D);
-#else
-    const Index info = Eigen::internal::llt_inplace<double, Eigen::Lower>::unblocked(D);
+    if (simd) {
+      const Index info = panel_llt_avx2(&P(k, k), P.outerStride(), nr - k, b, simd);
+      if (info >= 0) return k + info;
+      continue;
+    }
 #endif
+    auto D = P.block(k, k, b, b);
+    const Index info = Eigen::internal::llt_inplace<double, Eigen::Lower>::unblocked(D);
     if (info >= 0) return k + info;
     // Eigen's test (pivot ≤ 0) lets a NaN pivot through (an overflowing update of a finite but
     // indefinite matrix): a pivot that is not a positive number fails here
@@ -459,12 +454,6 @@ Index panel_cholesky(Block& P, int simd) {
       if (!(D(j, j) > 0.0) || !std::isfinite(D(j, j))) return k + j;
     const Index rest = nr - k - b;
     if (rest == 0) continue;
-#if HYPLAN_SUPERNODAL_AVX2
-    if (simd) {
-      solve_right_lt_avx2(P.block(k + b, k, rest, b), D);
-      continue;
-    }
-#endif
     const Index step = std::max<Index>(1, kStackDoubles / b);
     for (Index i = 0; i < rest; i += step) {
       auto R = P.block(k + b + i, k, std::min(step, rest - i), b);

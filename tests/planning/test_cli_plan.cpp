@@ -145,10 +145,13 @@ int interrupted_cli(const std::vector<std::string>& args) {
 
 TEST(CliPlan, SigintWritesAnIncompleteReport) {
   const fs::path out = tmpdir("sigint");
-  // an alignment tolerance no frame meets keeps every target at its 400-frame cap: the plan runs
-  // far longer (~10 s) than the 2.5 s before the signal, on any machine
+  // an alignment tolerance no frame meets keeps every target running to its frame cap, here
+  // 100000 frames (minutes at ~1 ms a frame): the signal after 2.5 s always finds the plan running.
+  // (With the default 400-frame cap the plan took ~10 s when this test was written, and under
+  // 2.5 s once frames got faster, so the test no longer depends on the frame time.)
   const int status = interrupted_cli({"plan", kScene, "--out", out.string(), "--no-vtk", "--quiet",
                                       "--set", "planning.alignment_tolerance=1e-12", "--set",
+                                      "planning.alignment_frame_cap=100000", "--set",
                                       "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
@@ -165,7 +168,7 @@ TEST(CliSweep, SigintWritesAnIncompleteSummary) {
   const int status = interrupted_cli(
       {"sweep", kScene, "--out", out.string(), "--quiet", "--threads", "1", "--set",
        "soft_part.material.young_modulus=0.8e6,18e6", "--set", "planning.alignment_tolerance=1e-12",
-       "--set", "planning.bed_search=false"});
+       "--set", "planning.alignment_frame_cap=100000", "--set", "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "summary.json"));

@@ -499,11 +499,21 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
   m.factor_id = next_factor_id();
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
-  // one vectorized pass; the loop that names the entry only when there is one
-  if (!Eigen::Map<const VecX>(A.valuePtr(), A.nonZeros()).allFinite())
-    for (Eigen::Index k = 0; k < A.nonZeros(); ++k)
-      if (!std::isfinite(A.valuePtr()[k]))
-        return {NumericStatus::not_finite, "matrix entry " + std::to_string(k) + " is not finite"};
+  return factorize_analyzed(A);
+}
+
+StatusReport CholmodSolver::factorize_analyzed(const SpMat& A) {
+  Impl& m = *impl_;
+  // the first value of the lower triangle that is NaN or infinite, as a status (ok if none)
+  auto not_finite = [&A]() -> StatusReport {
+    for (int j = 0; j < A.outerSize(); ++j)
+      for (int p = A.outerIndexPtr()[j]; p < A.outerIndexPtr()[j + 1]; ++p)
+        if (A.innerIndexPtr()[p] >= j && !std::isfinite(A.valuePtr()[p]))
+          return {NumericStatus::not_finite, "matrix entry " + std::to_string(p) + " (row " +
+                                                 std::to_string(A.innerIndexPtr()[p]) + ", column " +
+                                                 std::to_string(j) + ") is not finite"};
+    return {};
+  };
   // a pivot that is not a positive number, at elimination step k (row/column perm[k] of A)
   auto not_spd = [&m](size_t k) -> StatusReport {
     return {NumericStatus::not_spd, "matrix is not positive definite: non-positive pivot at row/column " +
@@ -511,11 +521,19 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
                                         " (elimination step " + std::to_string(k) + ")"};
   };
   if (m.own()) {
+    // No separate pass over A for non-finite values: every value of the lower triangle enters the
+    // factor, and a NaN or infinite entry L(r, j) makes the pivot of row r (A(r, r) − Σ_k L(r, k)²)
+    // NaN or −∞, which the kernel rejects — so a factorization that succeeds had finite values,
+    // and a failed one is looked at for them before it is called not positive definite.
     const int info = m.sn.factorize(A.valuePtr());
-    if (info >= 0) return not_spd(static_cast<size_t>(info));
+    if (info >= 0) {
+      StatusReport bad = not_finite();
+      return bad.ok() ? not_spd(static_cast<size_t>(info)) : bad;
+    }
     m.factorized = true;
     return {};
   }
+  if (StatusReport bad = not_finite(); !bad.ok()) return bad;
   m.scatter_values(A);
   cholmod_sparse s = m.view_s();
   m.common.status = CHOLMOD_OK;
@@ -555,7 +573,10 @@ StatusReport CholmodSolver::compute(const SpMat& A) {
     return compute(Ac);
   }
   if (m.L == nullptr || !m.same_pattern(A)) analyze(A);
-  return factorize(A);
+  m.factorized = false;
+  m.kept_cols = -1;
+  m.factor_id = next_factor_id();
+  return factorize_analyzed(A);  // (the pattern is the analyzed one)
 }
 
 void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {

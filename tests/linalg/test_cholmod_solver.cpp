@@ -2,6 +2,8 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
+#include <limits>
 #include <random>
 #include <thread>
 
@@ -130,6 +132,28 @@ TEST_P(CholmodSolverKernels, ReportsNonFiniteAndPatternChange) {
   SpMat Bad = A;
   Bad.coeffRef(2, 2) = std::nan("");
   EXPECT_EQ(s.factorize(Bad).status, NumericStatus::not_finite);
+  EXPECT_FALSE(s.factorized());
+  // hyplan's kernel finds them through the failing pivot they cause (no pass over A first): an
+  // infinite or NaN entry anywhere in the lower triangle, off the diagonal and in the last column
+  // too, still gives not_finite naming it, and the solver factorizes a good matrix afterwards
+  const int n = static_cast<int>(A.rows());
+  const std::vector<std::array<int, 2>> places{{1, 0}, {n - 1, n - 2}, {n - 1, n - 1}, {9, 0}};
+  for (const auto& [r, c] : places) {
+    if (A.coeff(r, c) == 0.0) continue;  // (not in the pattern)
+    for (const double v : {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                           std::nan("")}) {
+      SpMat B = A;
+      B.coeffRef(r, c) = v;
+      B.coeffRef(c, r) = v;
+      const StatusReport st = s.factorize(B);
+      EXPECT_EQ(st.status, NumericStatus::not_finite) << "(" << r << ", " << c << ") = " << v;
+      EXPECT_NE(st.cause.find("row " + std::to_string(r) + ", column " + std::to_string(c)), std::string::npos)
+          << st.cause;
+      EXPECT_FALSE(s.factorized());
+    }
+  }
+  EXPECT_TRUE(s.factorize(A).ok());
+  EXPECT_TRUE(s.factorized());
   SpMat Other = laplacian3d(3, 0.0, g);
   Other.coeffRef(0, 26) = 0.01;
   Other.coeffRef(26, 0) = 0.01;

@@ -68,8 +68,10 @@ class CholmodSolver {
   static const std::string& blas();
   /// Whether the last analysis applied set_eliminate_last()'s constraint.
   bool eliminates_last() const;
-  /// Numeric factorization A = L L^T with the pattern given to analyze(). Returns not_spd (with
-  /// the failing column) when A is not positive definite, not_finite for NaN/Inf entries.
+  /// Numeric factorization A = L L^T with the pattern given to analyze() (invalid_input
+  /// otherwise). Only A's lower triangle is read, as by analyze(). Returns not_finite, naming the
+  /// entry, when a value of the lower triangle is NaN or infinite, else not_spd (with the failing
+  /// column) when A is not positive definite.
   StatusReport factorize(const SpMat& A);
   /// analyze() if the pattern differs from the analyzed one, then factorize().
   StatusReport compute(const SpMat& A);
@@ -122,6 +124,7 @@ class CholmodSolver {
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
+  StatusReport factorize_analyzed(const SpMat& A);  // factorize() once the pattern is checked
 };
 
 }  // namespace hyplan

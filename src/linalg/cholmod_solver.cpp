@@ -502,7 +502,7 @@ StatusReport CholmodSolver::factorize(const SpMat& A) {
   return factorize_analyzed(A);
 }
 
-StatusReport CholmodSolver::factorize_analyzed(const SpMat& A) {
+StatusReport CholmodSolver::factorize_analyzed(const SpMat& A, double* forward) {
   Impl& m = *impl_;
   // the first value of the lower triangle that is NaN or infinite, as a status (ok if none)
   auto not_finite = [&A]() -> StatusReport {
@@ -525,7 +525,7 @@ StatusReport CholmodSolver::factorize_analyzed(const SpMat& A) {
     // factor, and a NaN or infinite entry L(r, j) makes the pivot of row r (A(r, r) − Σ_k L(r, k)²)
     // NaN or −∞, which the kernel rejects — so a factorization that succeeds had finite values,
     // and a failed one is looked at for them before it is called not positive definite.
-    const int info = m.sn.factorize(A.valuePtr());
+    const int info = m.sn.factorize(A.valuePtr(), forward);
     if (info >= 0) {
       StatusReport bad = not_finite();
       return bad.ok() ? not_spd(static_cast<size_t>(info)) : bad;
@@ -577,6 +577,25 @@ StatusReport CholmodSolver::compute(const SpMat& A) {
   m.kept_cols = -1;
   m.factor_id = next_factor_id();
   return factorize_analyzed(A);  // (the pattern is the analyzed one)
+}
+
+StatusReport CholmodSolver::compute(const SpMat& A, ConstRef<VecX> b, VecX& z) {
+  Impl& m = *impl_;
+  HYPLAN_THROW_UNLESS(b.size() == A.rows(), "CholmodSolver::compute: right-hand side of " << b.size()
+                                                << " values for a " << A.rows() << "-row matrix");
+  HYPLAN_DEMAND(b.data() != z.data());  // the permutation is applied while copying
+  if (!m.own() || !A.isCompressed()) {
+    StatusReport st = compute(A);
+    if (st.ok()) lower_solve(b, z);
+    return st;
+  }
+  if (m.L == nullptr || !m.same_pattern(A)) analyze(A);
+  m.factorized = false;
+  m.kept_cols = -1;
+  m.factor_id = next_factor_id();
+  z.resize(m.n);
+  for (int k = 0; k < m.n; ++k) z(k) = b(m.perm[k]);
+  return factorize_analyzed(A, z.data());
 }
 
 void CholmodSolver::solve_multi(ConstRef<MatX> B, Ref<MatX> X) {

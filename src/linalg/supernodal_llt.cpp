@@ -655,8 +655,11 @@ inline void scatter_add(double* __restrict col, const int* __restrict rel, const
 }
 }  // namespace
 
-int SupernodalLlt::factorize(const double* values) {
+int SupernodalLlt::factorize(const double* values) { return factorize(values, nullptr); }
+
+int SupernodalLlt::factorize(const double* values, double* x) {
   HYPLAN_DEMAND(sym_ != nullptr && static_cast<int>(sym_->map_ptr.size()) == nsuper_ + 1);
+  Eigen::Map<MatX> X(x, x ? n_ : 0, 1);
   if (static_cast<long>(x_.size()) != stored()) x_.assign(static_cast<size_t>(stored()), 0.0);  // (share_analysis)
   for (int t = 0; t < nsuper_; ++t) {
     const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t];
@@ -684,6 +687,8 @@ int SupernodalLlt::factorize(const double* values) {
     }
     const Index info = panel_cholesky(Lt, level());
     if (info >= 0) return k1 + static_cast<int>(info);
+    // the forward step of lower_solve_in_place, supernode t's turn (skipped on zero rows as there)
+    if (x && !(X.middleRows(k1, nc).array() == 0.0).all()) forward_supernode(t, X);
   }
   return -1;
 }

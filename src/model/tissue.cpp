@@ -238,6 +238,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   }
   ws.b = h * ws.f - ws.damping;
   ws.f -= ws.Kd;
+  ws.z_b_factor = 0;  // b is new
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "tissue right-hand side b_p is not finite"};
   if (!refresh) {
     ws.t_factor_ms = 0;
@@ -246,12 +247,13 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   }
   ++ws.factorizations;
   const auto t0 = std::chrono::steady_clock::now();
-  StatusReport st = ws.chol.compute(ws.A);
+  StatusReport st = ws.chol.compute(ws.A, ws.b, ws.z_b);  // with z_b = L⁻¹ P b in the same sweep
   ws.t_factor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!st.ok()) {
     st.cause = "tissue system A_p: " + st.cause;
     return st;
   }
+  ws.z_b_factor = ws.chol.factor_id();
   ws.h_factored = h;
   ws.factored_for = id_;
   ws.factor_id = ws.chol.factor_id();

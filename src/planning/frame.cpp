@@ -353,10 +353,17 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
   if (!rep.status.ok()) return rep;
   t0 = Clock::now();
-  // the free motion A⁻¹ b in halves: z = L⁻¹ P b now; the back substitution once, in step 7,
-  // for the free and the corrective motion together (A⁻¹(b + h Hᵀλ))
-  ws.arm.chol.lower_solve(ws.arm.b, ws.z_q);
-  ws.tissue.chol.lower_solve(ws.tissue.b, ws.z_p);
+  // the free motion A⁻¹ b in halves: z = L⁻¹ P b now (done by the assembly when it factorized:
+  // forward_ready); the back substitution once, in step 7, for the free and the corrective motion
+  // together (A⁻¹(b + h Hᵀλ))
+  if (ws.arm.forward_ready())
+    ws.z_q = ws.arm.z_b;
+  else
+    ws.arm.chol.lower_solve(ws.arm.b, ws.z_q);
+  if (ws.tissue.forward_ready())
+    ws.z_p = ws.tissue.z_b;
+  else
+    ws.tissue.chol.lower_solve(ws.tissue.b, ws.z_p);
   rep.t_free_ms = ms_since(t0);
 
   // 3. collision

@@ -280,6 +280,43 @@ TEST_P(CholmodSolverKernels, HalfSolvesAndKeptForwardSolveMatchDense) {
 // The kept forward solve belongs to one factor and one B: using it after a refactorization, or
 // with another column count, is a programming error that stops the program instead of returning
 // numbers of the old factor (found by review: it silently did).
+// compute(A, b, z): the factorization with the forward substitution z = L⁻¹ P b in the same
+// sweep gives the bits of compute(A) then lower_solve(b, z) — with and without rows eliminated
+// last, for a right-hand side with zero stretches (supernodes skipped in both) and a dense one —
+// and the back substitution of z solves A x = b. A failed factorization is reported as by compute.
+TEST_P(CholmodSolverKernels, ComputeWithForwardSolveGivesTheSameBits) {
+  std::mt19937 g(12);
+  const SpMat A = laplacian3d(7, 0.2, g);
+  const int n = static_cast<int>(A.rows());
+  for (const bool last : {false, true}) {
+    VecX b = VecX::Random(n);
+    for (const bool sparse_b : {false, true}) {
+      if (sparse_b) b.head(n / 2).setZero();
+      CholmodSolver one = make(), two = make();
+      if (last) one.set_eliminate_last({n - 1, 5, 17}), two.set_eliminate_last({n - 1, 5, 17});
+      VecX z1, z2;
+      ASSERT_TRUE(one.compute(A, b, z1).ok());
+      ASSERT_TRUE(two.compute(A).ok());
+      two.lower_solve(b, z2);
+      ASSERT_EQ(z1.size(), n);
+      EXPECT_EQ((z1.array() != z2.array()).count(), 0) << "last " << last << ", sparse b " << sparse_b;
+      // a second call on the analyzed pattern (no analysis) also matches
+      ASSERT_TRUE(one.compute(A, b, z1).ok());
+      EXPECT_EQ((z1.array() != z2.array()).count(), 0);
+      VecX x(n);
+      one.upper_solve(z1, x);
+      EXPECT_LT((A * x - b).cwiseAbs().maxCoeff(), 1e-12 * b.cwiseAbs().maxCoeff());
+    }
+  }
+  SpMat Bad = A;
+  Bad.coeffRef(20, 20) = -50.0;
+  CholmodSolver s = make();
+  VecX z;
+  EXPECT_EQ(s.compute(Bad, VecX::Ones(n), z).status, NumericStatus::not_spd);
+  EXPECT_FALSE(s.factorized());
+  EXPECT_THROW(s.compute(A, VecX::Ones(n - 1), z), InputError);
+}
+
 TEST_P(CholmodSolverKernels, KeptForwardSolveIsDroppedByAFactorization) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   std::mt19937 g(23);

@@ -75,6 +75,9 @@ class CholmodSolver {
   StatusReport factorize(const SpMat& A);
   /// analyze() if the pattern differs from the analyzed one, then factorize().
   StatusReport compute(const SpMat& A);
+  /// compute(A), then lower_solve(b, z) on success — with hyplan's kernel in the same sweep over
+  /// the factor (supernodal_llt.hpp), the same bits as the two calls. z is unspecified on failure.
+  StatusReport compute(const SpMat& A, ConstRef<VecX> b, VecX& z);
 
   /// X = A^-1 B for a dense B with any number of columns. Requires a successful factorize().
   void solve_multi(ConstRef<MatX> B, Ref<MatX> X);
@@ -124,7 +127,9 @@ class CholmodSolver {
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  StatusReport factorize_analyzed(const SpMat& A);  // factorize() once the pattern is checked
+  // factorize() once the pattern is checked; with `forward` (n values, P b), the kernel's
+  // forward substitution in the same sweep
+  StatusReport factorize_analyzed(const SpMat& A, double* forward = nullptr);
 };
 
 }  // namespace hyplan

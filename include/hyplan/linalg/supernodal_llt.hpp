@@ -48,6 +48,10 @@ class SupernodalLlt {
   /// which S was found not positive definite (the factor is then incomplete). Each supernode's
   /// block is cleared and filled right before it is updated and factored (it stays in cache).
   int factorize(const double* values);
+  /// factorize(values), and x := L⁻¹ x (x: n values, as lower_solve_in_place of one column) in
+  /// the same sweep: each supernode's forward step right after it is factored, while its block is
+  /// in cache. The same bits as the two calls one after the other; x is unspecified on failure.
+  int factorize(const double* values, double* x);
   /// set_value_map(dest, count), then factorize(values) (allocates: for one-off use).
   int factorize(const double* values, const long* dest, long count);
 

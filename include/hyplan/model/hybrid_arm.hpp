@@ -109,6 +109,11 @@ struct ArmWorkspace {
   Mat6 M_probe;      ///< probe spatial inertia about P's origin (world axes)
   Vec6 tau_probe;    ///< gravity wrench minus gyroscopic bias at P's origin
   CholmodSolver chol;
+  /// z_b = L⁻¹ P b, computed by assemble() with the factorization, valid while z_b_factor ==
+  /// chol.factor_id() (forward_ready()).
+  VecX z_b;
+  long z_b_factor = 0;
+  bool forward_ready() const { return z_b_factor != 0 && z_b_factor == chol.factor_id() && chol.factorized(); }
   bool analyzed = false;
   double h = 0;      ///< time step the system was assembled with
   double t_factor_ms = 0;  ///< wall time of the last numeric factorization

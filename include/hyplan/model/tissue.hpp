@@ -72,6 +72,12 @@ struct TissueWorkspace {
   double h_factored = 0;
   std::uint64_t factored_for = 0;  ///< Tissue::id() of the factored A_p (0: none)
   long factor_id = -1;           ///< chol.factor_id() after A_p was factored
+  /// z_b = L⁻¹ P b, computed by assemble() with the factorization (CholmodSolver::compute with a
+  /// right-hand side), valid while z_b_factor == chol.factor_id() (forward_ready()): a call that
+  /// keeps the factor but makes a new b marks it stale.
+  VecX z_b;
+  long z_b_factor = 0;
+  bool forward_ready() const { return z_b_factor != 0 && z_b_factor == chol.factor_id() && chol.factorized(); }
   long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
   /// The last assemble()'s criterion: the largest element rotation between its state and the
   /// factor it found [rad] (0 when it had none to compare with: first call, another h, the

@@ -226,14 +226,23 @@ void HybridArm::build_projection() {
   tl_slots_.resize(static_cast<size_t>(r) * r);
   for (int b = 0; b < r; ++b)
     for (int a = 0; a < r; ++a) tl_slots_[a + r * b] = slot(a, b);
+  // project()'s first step for the constant mass, done once
+  mq_nn_.assign(static_cast<size_t>(q_pattern_.nonZeros()), 0.0);
+  const double* mx = M_x_.valuePtr();
+  for (size_t e = 0; e < nn_src_.size(); ++e) mq_nn_[static_cast<size_t>(nn_dst_[e])] += mx[nn_src_[e]];
 }
 
-void HybridArm::project(const SpMat& X, ArmWorkspace& ws, SpMat& Q) const {
+void HybridArm::project(const SpMat& X, ArmWorkspace& ws, SpMat& Q, const std::vector<double>* nn_base) const {
   const int r = k_ + 6, nF3 = 3 * static_cast<int>(first_.size());
   const double* x = X.valuePtr();
   double* q = Q.valuePtr();
-  std::fill(q, q + Q.nonZeros(), 0.0);
-  for (size_t e = 0; e < nn_src_.size(); ++e) q[nn_dst_[e]] += x[nn_src_[e]];
+  if (nn_base) {
+    HYPLAN_DEMAND(static_cast<Eigen::Index>(nn_base->size()) == Q.nonZeros());
+    std::copy(nn_base->begin(), nn_base->end(), q);
+  } else {
+    std::fill(q, q + Q.nonZeros(), 0.0);
+    for (size_t e = 0; e < nn_src_.size(); ++e) q[nn_dst_[e]] += x[nn_src_[e]];
+  }
   for (size_t e = 0; e < bn_src_.size(); ++e) {
     const int b = bn_row_[e];
     const int c0 = b < nF3 ? 0 : k_, w = b < nF3 ? k_ : 6;
@@ -347,7 +356,7 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   ws.forces.f.noalias() -= ws.K_x * ws.d;
   // projection (eq. 6) into the fixed pattern of A_q
   project(ws.K_x, ws, ws.K_q);
-  project(ws.M_x, ws, ws.M_q);
+  project(ws.M_x, ws, ws.M_q, &mq_nn_);  // (M_x is constant: its free-node part is mq_nn_)
   // robot links: joint-space mass and gravity torques
   const SE3& X_WB = params_.X_WB;
   const Mat3 R_WB = X_WB.linear();

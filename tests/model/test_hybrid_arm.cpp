@@ -128,6 +128,14 @@ TEST(HybridArm, ProjectedStiffnessEqualsDenseJtKJAndAIsSpd) {
   ASSERT_TRUE(arm.assemble(s, 0.01, ws).ok());
   const MatX J = MatX(ws.J), K = MatX(ws.K_x);
   EXPECT_LE((MatX(ws.K_q) - J.transpose() * K * J).norm(), 1e-12 * K.norm());
+  // the projected mass likewise (its constant free-node part is precomputed), apart from the
+  // joint-and-probe block, where the links' and the probe's masses are added
+  const MatX M = MatX(ws.M_x);
+  MatX D = MatX(ws.M_q) - J.transpose() * M * J;
+  const int r = arm.num_joints() + 6;
+  D.topLeftCorner(r, r).setZero();
+  EXPECT_LE(D.norm(), 1e-12 * M.norm());
+  EXPECT_GT((J.transpose() * M * J).bottomRightCorner(D.rows() - r, D.cols() - r).norm(), 0.0);
   const MatX A = MatX(ws.A);
   EXPECT_LE((A - A.transpose()).norm(), 1e-12 * A.norm());
   Eigen::SelfAdjointEigenSolver<MatX> es(A);

@@ -195,8 +195,11 @@ class HybridArm {
   /// the identity for free nodes, so
   ///   Q_nn = X_nn,  Q_{r|p, n} = J_Bᵀ X_Bn,  Q_{rp, rp} = J_Bᵀ X_BB J_B   (B = F ∪ L dofs),
   /// all written through value-slot maps computed once.
-  void project(const SpMat& X, ArmWorkspace& ws, SpMat& Q) const;
+  /// nn_base (optional): Q's values with Q_nn = X_nn already in and zeros elsewhere (mq_nn_ for
+  /// the constant M_x), copied instead of clearing Q and adding X_nn — the same values.
+  void project(const SpMat& X, ArmWorkspace& ws, SpMat& Q, const std::vector<double>* nn_base = nullptr) const;
   void build_projection();
+  std::vector<double> mq_nn_;    // the free-node part of M_q = Jᵀ M_x J on A_q's pattern (constant)
   std::vector<int> b_index_;     // per node-space dof: row in J_B (−1 for free dofs)
   std::vector<int> dof_column_;  // per node-space dof: column in u (free) or the first column of its block
   SpMat q_pattern_;              // pattern of A_q, K_q and M_q (both triangles, ndof × ndof)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -609,6 +610,8 @@ void SupernodalLlt::share_analysis(const SupernodalLlt& other) {
 void SupernodalLlt::set_value_map(const long* dest, long count) {
   HYPLAN_DEMAND(sym_ != nullptr);
   const long size = stored();
+  HYPLAN_THROW_UNLESS(count >= 0 && count <= std::numeric_limits<int>::max(),
+                      "SupernodalLlt: " << count << " values (at most " << std::numeric_limits<int>::max() << ")");
   for (long k = 0; k < count; ++k)  // checked first: a rejected map leaves the previous one
     HYPLAN_THROW_UNLESS(dest[k] < size, "SupernodalLlt: value " << k << " goes to place " << dest[k]
                                                                << ", outside the factor's " << size);
@@ -629,8 +632,8 @@ void SupernodalLlt::set_value_map(const long* dest, long count) {
     const int t = owner[static_cast<size_t>(k)];
     if (t < 0) continue;
     const long e = fill[static_cast<size_t>(t)]++;
-    sym_->map_src[e] = k;
-    sym_->map_dst[e] = dest[k];
+    sym_->map_src[e] = static_cast<int>(k);
+    sym_->map_dst[e] = static_cast<int>(dest[k]);  // (< stored(), an int)
   }
 }
 

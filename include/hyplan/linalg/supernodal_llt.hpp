@@ -127,8 +127,9 @@ class SupernodalLlt {
     std::vector<long> up_rel;
     std::vector<int> rel;
     // the value map grouped by supernode: entries [map_ptr[t], map_ptr[t+1]) add value
-    // map_src[e] at x_[map_dst[e]]
-    std::vector<long> map_ptr, map_src, map_dst;
+    // map_src[e] at x_[map_dst[e]] (32-bit: read every factorization, half the traffic of 64)
+    std::vector<long> map_ptr;
+    std::vector<int> map_src, map_dst;
   };
   std::shared_ptr<Symbolic> sym_ = std::make_shared<Symbolic>();
   std::vector<double> x_;  // the numeric factor (allocated by the first factorize())

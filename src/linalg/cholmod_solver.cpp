@@ -533,7 +533,10 @@ StatusReport CholmodSolver::factorize_analyzed(const SpMat& A, double* forward) 
     m.factorized = true;
     return {};
   }
-  if (StatusReport bad = not_finite(); !bad.ok()) return bad;
+  // CHOLMOD's kernel (the reference path): looked at first — one vectorized pass, the loop that
+  // names the entry only when something is not finite
+  if (!Eigen::Map<const VecX>(A.valuePtr(), A.nonZeros()).allFinite())
+    if (StatusReport bad = not_finite(); !bad.ok()) return bad;
   m.scatter_values(A);
   cholmod_sparse s = m.view_s();
   m.common.status = CHOLMOD_OK;

@@ -60,7 +60,10 @@ void sub_product(MC&& C, const MA& A, const MB& B) {
 // which no caller reads).
 constexpr Index kDepthChunk = 256;
 // products of fewer rows stay with sub_avx2 in kernel level 2 (measured on the ×1 and ×8 tissue
-// factorizations: below ~128 rows the 16-row tiles gain nothing and the AVX2 tail dominates)
+// factorizations: below ~128 rows the 16-row tiles gain nothing and the AVX2 tail dominates;
+// 64 measured within 2 %, 32 slower). The column panels' eight-column products (panel_llt_avx2)
+// take the 16-row tiles from 16 rows on: there the rows are all the panel's, one product per
+// block, and the tail is at most 15 rows of many.
 constexpr Index kWideRows = 128;
 
 // A tile of C (`rows` ≤ 8 rows × NR columns) −= A B' over depth kc ≤ kDepthChunk (Overwrite:

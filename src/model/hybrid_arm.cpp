@@ -426,9 +426,9 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
       }
     }
   }
+  ws.z_b_factor = 0;  // b is new
   if (!ws.b.allFinite()) return {NumericStatus::not_finite, "arm right-hand side b_q is not finite"};
   const auto t0 = std::chrono::steady_clock::now();
-  ws.z_b_factor = 0;
   StatusReport st = ws.chol.compute(ws.A, ws.b, ws.z_b);  // with z_b = L⁻¹ P b in the same sweep
   ws.t_factor_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!st.ok()) {

@@ -154,6 +154,15 @@ TEST_P(CholmodSolverKernels, ReportsNonFiniteAndPatternChange) {
   }
   EXPECT_TRUE(s.factorize(A).ok());
   EXPECT_TRUE(s.factorized());
+  // only the lower triangle is read (both kernels, as the analysis): a NaN in an upper entry
+  // alone is not part of the matrix factorized, which is the symmetric one of the lower triangle
+  SpMat Upper = A;
+  Upper.coeffRef(0, 1) = std::nan("");
+  ASSERT_TRUE(s.factorize(Upper).ok());
+  const VecX b = VecX::LinSpaced(n, 1.0, 2.0);
+  VecX x(n);
+  s.solve(b, x);
+  EXPECT_LT((A * x - b).cwiseAbs().maxCoeff(), 1e-12 * b.cwiseAbs().maxCoeff());
   SpMat Other = laplacian3d(3, 0.0, g);
   Other.coeffRef(0, 26) = 0.01;
   Other.coeffRef(26, 0) = 0.01;
@@ -277,9 +286,6 @@ TEST_P(CholmodSolverKernels, HalfSolvesAndKeptForwardSolveMatchDense) {
   }
 }
 
-// The kept forward solve belongs to one factor and one B: using it after a refactorization, or
-// with another column count, is a programming error that stops the program instead of returning
-// numbers of the old factor (found by review: it silently did).
 // compute(A, b, z): the factorization with the forward substitution z = L⁻¹ P b in the same
 // sweep gives the bits of compute(A) then lower_solve(b, z) — with and without rows eliminated
 // last, for a right-hand side with zero stretches (supernodes skipped in both) and a dense one —
@@ -317,6 +323,9 @@ TEST_P(CholmodSolverKernels, ComputeWithForwardSolveGivesTheSameBits) {
   EXPECT_THROW(s.compute(A, VecX::Ones(n - 1), z), InputError);
 }
 
+// The kept forward solve belongs to one factor and one B: using it after a refactorization, or
+// with another column count, is a programming error that stops the program instead of returning
+// numbers of the old factor (found by review: it silently did).
 TEST_P(CholmodSolverKernels, KeptForwardSolveIsDroppedByAFactorization) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   std::mt19937 g(23);

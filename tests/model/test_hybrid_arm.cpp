@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cstdlib>
 #include <random>
 
 #include "hyplan/core/check.hpp"
@@ -71,6 +72,7 @@ TEST(HybridArm, SizesAndInitialState) {
 }
 
 TEST(HybridArm, MappingJacobianMatchesFiniteDifferences) {
+  std::srand(1);  // (Eigen's Random below: the same directions whatever ran before)
   std::mt19937 g(31);
   const HybridArm arm(test_params(5, 9, 0.8e6));
   ArmWorkspace ws = arm.make_workspace();
@@ -92,6 +94,11 @@ TEST(HybridArm, MappingJacobianMatchesFiniteDifferences) {
 TEST(HybridArm, VirtualWorkResidualShrinksQuadraticallyWithStrain) {
   // τ = Jᵀf against −dE/dq by finite differences; the co-rotational force is the energy
   // gradient up to O(strain²)
+  // The direction d is Eigen's Random (the C library's rand()): the generator is reset first, so
+  // d does not depend on which tests ran before in the process (with the whole binary run at
+  // once, another d gave ratios 4.2 and 2.7; run alone, as ctest does, the documented 4.03 and
+  // 4.00 — docs/validation.md)
+  std::srand(1);
   std::mt19937 g(32);
   const HybridArm arm(test_params(5, 9, 0.8e6));
   ArmWorkspace ws = arm.make_workspace();
@@ -140,6 +147,11 @@ TEST(HybridArm, ProjectedStiffnessEqualsDenseJtKJAndAIsSpd) {
   EXPECT_LE((A - A.transpose()).norm(), 1e-12 * A.norm());
   Eigen::SelfAdjointEigenSolver<MatX> es(A);
   EXPECT_GT(es.eigenvalues().minCoeff(), 0.0);
+  // the forward substitution made with the factorization is that of b (bit for bit)
+  ASSERT_TRUE(ws.forward_ready());
+  VecX z;
+  ws.chol.lower_solve(ws.b, z);
+  EXPECT_EQ(ws.z_b, z);
   // the factorization solves the assembled system
   const VecX x = ws.chol.solve(ws.b);
   EXPECT_LE((A * x - ws.b).norm(), 1e-10 * ws.b.norm());

@@ -164,6 +164,16 @@ VecX factor_solve(TissueWorkspace& ws) {
   ws.chol.solve(ws.b, x);
   return x;
 }
+// The forward substitution assemble() keeps with its factor (z_b = L⁻¹ P b, CholmodSolver's
+// compute(A, b, z)): whenever the workspace calls it ready, it is the one of its b and factor,
+// bit for bit; returns forward_ready()
+bool forward_consistent(TissueWorkspace& ws) {
+  if (!ws.forward_ready()) return false;
+  VecX z;
+  ws.chol.lower_solve(ws.b, z);
+  EXPECT_EQ(ws.z_b, z);
+  return true;
+}
 // ws, after assemble(st, h), holds bit for bit what a fresh workspace's assemble(st, h) makes
 void expect_like_fresh(const Tissue& t, const TissueState& st, double h, TissueWorkspace& ws) {
   TissueWorkspace fresh = t.make_workspace();
@@ -183,17 +193,20 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   TissueState s = t.rest_state();
   ASSERT_TRUE(t.assemble(s, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 1);
+  EXPECT_TRUE(forward_consistent(ws));  // made with the factor
   ASSERT_TRUE(t.assemble(s, h, ws).ok());  // the same state again: nothing to do
   EXPECT_EQ(ws.factorizations, 1);
   EXPECT_EQ(ws.assemblies_skipped, 1);
   EXPECT_EQ(ws.t_factor_ms, 0.0);
   EXPECT_EQ(ws.turn, 0.0);
+  EXPECT_TRUE(forward_consistent(ws));  // the same b and factor: still valid
   TissueState moving = s;  // at rest but moving: assembled again (b changes), A_p is the same
   moving.v.setConstant(1e-3);
   ASSERT_TRUE(t.assemble(moving, h, ws).ok());
   EXPECT_EQ(ws.factorizations, 1);
   EXPECT_EQ(ws.assemblies_skipped, 1);
   EXPECT_GT(ws.b.norm(), 0.0);
+  EXPECT_FALSE(forward_consistent(ws));  // a new b with the kept factor: the frame solves again
 
   // a deformed state: every element rotation changes, A_p is factorized again; the same state
   // once more keeps it, and its solves equal a fresh workspace's bit for bit
@@ -222,7 +235,9 @@ TEST(TissueFactor, KeptExactlyWhileTheTangentIsUnchanged) {
   const long before = ws.chol.factor_id();
   t.solve_static(st, 1e-3 * VecX::Ones(t.num_dofs()), ws, 1);  // one Newton step: factorizes K_p
   ASSERT_NE(ws.chol.factor_id(), before);
+  EXPECT_FALSE(ws.forward_ready());  // another factor in the solver
   ASSERT_TRUE(t.assemble(d, h, ws).ok());
+  EXPECT_TRUE(forward_consistent(ws));
   EXPECT_EQ(ws.factorizations, 5);
   expect_like_fresh(t, d, h, ws);
   const Tissue t2(params(2e3));
@@ -273,6 +288,7 @@ TEST(TissueFactor, RefreshAngleKeepsTheLastFactoredTangent) {
   EXPECT_GT(ws.turn, 0.0);
   EXPECT_LT(ws.turn, 0.05);
   EXPECT_EQ(MatX(ws.A), A0);
+  EXPECT_FALSE(forward_consistent(ws));  // b(s1) with the factor of s0: not the kept z_b
   TissueWorkspace fresh = t.make_workspace();
   ASSERT_TRUE(t.assemble(s1, h, fresh).ok());
   EXPECT_EQ(ws.b, fresh.b);

@@ -69,7 +69,8 @@ class CholmodSolver {
   /// Whether the last analysis applied set_eliminate_last()'s constraint.
   bool eliminates_last() const;
   /// Numeric factorization A = L L^T with the pattern given to analyze() (invalid_input
-  /// otherwise). Only A's lower triangle is read, as by analyze(). Returns not_finite, naming the
+  /// otherwise). Only A's lower triangle is read, as by analyze(): the matrix factorized is the
+  /// symmetric one it defines, whatever the upper triangle holds. Returns not_finite, naming the
   /// entry, when a value of the lower triangle is NaN or infinite, else not_spd (with the failing
   /// column) when A is not positive definite.
   StatusReport factorize(const SpMat& A);

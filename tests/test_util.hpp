@@ -5,15 +5,51 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <random>
 #include <sstream>
 #include <string>
+#include <vector>
+
+#include "hyplan/core/types.hpp"
 
 namespace hyplan::test {
+
+/// A random SPD matrix on a random pattern: a sparse random graph (each row linked to `degree`
+/// random others) plus `cliques` dense clusters of `clique` rows (wide supernodes), diagonally
+/// dominant with a random margin.
+inline SpMat random_spd(int n, int degree, int cliques, int clique, std::mt19937& g) {
+  std::uniform_int_distribution<int> row(0, n - 1);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Triplet> t;
+  VecX diag = VecX::Zero(n);
+  auto link = [&](int a, int b) {
+    if (a == b) return;
+    const double v = u(g);
+    t.emplace_back(a, b, v);
+    t.emplace_back(b, a, v);
+    diag[a] += std::abs(v);
+    diag[b] += std::abs(v);
+  };
+  for (int a = 0; a < n; ++a)
+    for (int e = 0; e < degree; ++e) link(a, row(g));
+  for (int c = 0; c < cliques; ++c) {
+    std::vector<int> members(clique);
+    for (int& m : members) m = row(g);
+    for (int a = 0; a < clique; ++a)
+      for (int b = a + 1; b < clique; ++b) link(members[a], members[b]);
+  }
+  for (int a = 0; a < n; ++a) t.emplace_back(a, a, diag[a] + 0.1 + std::abs(u(g)));
+  SpMat A(n, n);
+  A.setFromTriplets(t.begin(), t.end());
+  A.makeCompressed();
+  return A;
+}
 
 /// Runs a shell command; its standard output goes to `out`. Returns the exit code (−1 if the
 /// command could not be run or did not exit normally).

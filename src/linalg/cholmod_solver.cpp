@@ -65,6 +65,12 @@ void gram(const M& Y, Ref<MatX> G) {
     for (Eigen::Index i = j; i < nc; ++i) G(i, j) = G(j, i) = Y.col(i).dot(Y.col(j));
 }
 
+// factor ids: one counter for every solver in the process, so an id never recurs
+long next_factor_id() {
+  static std::atomic<long> last{0};
+  return ++last;
+}
+
 }  // namespace
 
 struct CholmodSolver::Impl {
@@ -133,6 +139,12 @@ struct CholmodSolver::Impl {
     free_workspaces();
     if (L) cholmod_free_factor(&L, &common);
     cholmod_finish(&common);
+  }
+  // a numeric factorization starts: the old factor and kept forward solve are gone, a new id
+  void new_factor() {
+    factorized = false;
+    kept_cols = -1;
+    factor_id = next_factor_id();
   }
   // drop the analysis and factor
   void forget() {
@@ -480,23 +492,13 @@ std::string CholmodSolver::kernel_name() const {
   return impl_->sn.uses_wide() ? "hyplan supernodal (avx2+fma, avx512f tiles)" : "hyplan supernodal (avx2+fma)";
 }
 
-namespace {
-// factor ids: one counter for every solver in the process, so an id never recurs
-long next_factor_id() {
-  static std::atomic<long> last{0};
-  return ++last;
-}
-}  // namespace
-
 StatusReport CholmodSolver::factorize(const SpMat& A) {
   Impl& m = *impl_;
   HYPLAN_DEMAND(m.L != nullptr);
   HYPLAN_THROW_UNLESS(A.rows() == m.n && A.cols() == m.n,
                       "CholmodSolver::factorize: expected " << m.n << "x" << m.n << ", got "
                                                             << A.rows() << "x" << A.cols());
-  m.factorized = false;
-  m.kept_cols = -1;
-  m.factor_id = next_factor_id();
+  m.new_factor();
   if (!m.same_pattern(A))
     return {NumericStatus::invalid_input, "sparsity pattern differs from the analyzed one"};
   return factorize_analyzed(A);
@@ -576,9 +578,7 @@ StatusReport CholmodSolver::compute(const SpMat& A) {
     return compute(Ac);
   }
   if (m.L == nullptr || !m.same_pattern(A)) analyze(A);
-  m.factorized = false;
-  m.kept_cols = -1;
-  m.factor_id = next_factor_id();
+  m.new_factor();
   return factorize_analyzed(A);  // (the pattern is the analyzed one)
 }
 
@@ -593,9 +593,7 @@ StatusReport CholmodSolver::compute(const SpMat& A, ConstRef<VecX> b, VecX& z) {
     return st;
   }
   if (m.L == nullptr || !m.same_pattern(A)) analyze(A);
-  m.factorized = false;
-  m.kept_cols = -1;
-  m.factor_id = next_factor_id();
+  m.new_factor();
   z.resize(m.n);
   for (int k = 0; k < m.n; ++k) z(k) = b(m.perm[k]);
   return factorize_analyzed(A, z.data());

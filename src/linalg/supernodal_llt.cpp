@@ -693,8 +693,7 @@ int SupernodalLlt::factorize(const double* values, double* x) {
     }
     const Index info = panel_cholesky(Lt, level());
     if (info >= 0) return k1 + static_cast<int>(info);
-    // the forward step of lower_solve_in_place, supernode t's turn (skipped on zero rows as there)
-    if (x && !(X.middleRows(k1, nc).array() == 0.0).all()) forward_supernode(t, X);
+    if (x) forward_turn(t, X);  // lower_solve_in_place's step, now that t is factored
   }
   return -1;
 }
@@ -712,6 +711,14 @@ void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
   for (int i = 0; i < nb; ++i) X.row(below[i]) += W.row(i);
 }
 
+void SupernodalLlt::forward_turn(int t, Ref<MatX> X) {
+  // a supernode whose rows of X are all zero when its turn comes would leave X as it is
+  // (L₁₁⁻¹ 0 = 0, nothing to subtract below): skipped, which is exact. Right-hand sides that
+  // live on the rows eliminated last (the corrective motion's Hᵀλ) reach only the trailing ones.
+  const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1;
+  if (!(X.middleRows(k1, nc).array() == 0.0).all()) forward_supernode(t, X);
+}
+
 void SupernodalLlt::solve_in_place(Ref<MatX> X) {
   lower_solve_in_place(X);
   upper_solve_in_place(X);
@@ -720,14 +727,7 @@ void SupernodalLlt::solve_in_place(Ref<MatX> X) {
 void SupernodalLlt::lower_solve_in_place(Ref<MatX> X) {
   HYPLAN_DEMAND(sym_ != nullptr && static_cast<long>(x_.size()) == stored());  // factorized
   HYPLAN_DEMAND(X.rows() == n_);
-  // a supernode whose rows of X are all zero when its turn comes would leave X as it is
-  // (L₁₁⁻¹ 0 = 0, nothing to subtract below): skipped, which is exact. Right-hand sides that
-  // live on the rows eliminated last (the corrective motion's Hᵀλ) reach only the trailing ones.
-  for (int t = 0; t < nsuper_; ++t) {
-    const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1;
-    if ((X.middleRows(k1, nc).array() == 0.0).all()) continue;
-    forward_supernode(t, X);
-  }
+  for (int t = 0; t < nsuper_; ++t) forward_turn(t, X);
 }
 
 void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {

@@ -356,14 +356,14 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   // the free motion A⁻¹ b in halves: z = L⁻¹ P b now (done by the assembly when it factorized:
   // forward_ready); the back substitution once, in step 7, for the free and the corrective motion
   // together (A⁻¹(b + h Hᵀλ))
-  if (ws.arm.forward_ready())
-    ws.z_q = ws.arm.z_b;
-  else
-    ws.arm.chol.lower_solve(ws.arm.b, ws.z_q);
-  if (ws.tissue.forward_ready())
-    ws.z_p = ws.tissue.z_b;
-  else
-    ws.tissue.chol.lower_solve(ws.tissue.b, ws.z_p);
+  auto forward = [](auto& side, VecX& z) {
+    if (side.forward_ready())
+      z = side.z_b;
+    else
+      side.chol.lower_solve(side.b, z);
+  };
+  forward(ws.arm, ws.z_q);
+  forward(ws.tissue, ws.z_p);
   rep.t_free_ms = ms_since(t0);
 
   // 3. collision

@@ -9,6 +9,7 @@
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 
@@ -504,27 +505,8 @@ TEST(CholmodSolver, ConcurrentAnalysesGiveTheSingleThreadedOrdering) {
 // otherwise or one without an analysis, and a matrix of another pattern is analyzed anew.
 TEST(CholmodSolver, CopiedAnalysisGivesTheSameFactor) {
   std::mt19937 g(31);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
   const int n = 120;
-  auto spd = [&](int extra) {
-    std::vector<Triplet> t;
-    VecX diag = VecX::Constant(n, 1.0);
-    for (int k = 0; k < 3 * n + extra; ++k) {
-      const int a = static_cast<int>(g() % n), b = static_cast<int>(g() % n);
-      if (a == b) continue;
-      const double v = u(g);
-      t.emplace_back(a, b, v);
-      t.emplace_back(b, a, v);
-      diag[a] += std::abs(v);
-      diag[b] += std::abs(v);
-    }
-    for (int a = 0; a < n; ++a) t.emplace_back(a, a, diag[a]);
-    SpMat A(n, n);
-    A.setFromTriplets(t.begin(), t.end());
-    A.makeCompressed();
-    return A;
-  };
-  const SpMat A = spd(0);
+  const SpMat A = test::random_spd(n, 3, 0, 0, g);
   const VecX b = VecX::Random(n);
   for (FactorKernel kernel : {FactorKernel::supernodal, FactorKernel::cholmod})
     for (bool last : {false, true}) {
@@ -550,7 +532,7 @@ TEST(CholmodSolver, CopiedAnalysisGivesTheSameFactor) {
       EXPECT_FALSE(other.copy_analysis(s1));
       EXPECT_FALSE(other.analyzed());
       // another pattern after the copy: compute() analyzes it
-      const SpMat B = spd(40);
+      const SpMat B = test::random_spd(n, 4, 0, 0, g);
       ASSERT_TRUE(s2.compute(B).ok());
       EXPECT_LT((B * s2.solve(b) - b).norm(), 1e-10 * b.norm());
     }

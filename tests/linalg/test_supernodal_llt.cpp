@@ -14,41 +14,11 @@
 #include "hyplan/core/check.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
 #include "hyplan/linalg/supernodal_llt.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 
 namespace {
-// A random SPD matrix on a random pattern: a sparse random graph (each row linked to `degree`
-// random others) plus `cliques` dense clusters of `clique` rows (wide supernodes), diagonally
-// dominant with a random margin.
-SpMat random_spd(int n, int degree, int cliques, int clique, std::mt19937& g) {
-  std::uniform_int_distribution<int> row(0, n - 1);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<Triplet> t;
-  VecX diag = VecX::Zero(n);
-  auto link = [&](int a, int b) {
-    if (a == b) return;
-    const double v = u(g);
-    t.emplace_back(a, b, v);
-    t.emplace_back(b, a, v);
-    diag[a] += std::abs(v);
-    diag[b] += std::abs(v);
-  };
-  for (int a = 0; a < n; ++a)
-    for (int e = 0; e < degree; ++e) link(a, row(g));
-  for (int c = 0; c < cliques; ++c) {
-    std::vector<int> members(clique);
-    for (int& m : members) m = row(g);
-    for (int a = 0; a < clique; ++a)
-      for (int b = a + 1; b < clique; ++b) link(members[a], members[b]);
-  }
-  for (int a = 0; a < n; ++a) t.emplace_back(a, a, diag[a] + 0.1 + std::abs(u(g)));
-  SpMat A(n, n);
-  A.setFromTriplets(t.begin(), t.end());
-  A.makeCompressed();
-  return A;
-}
-
 // A random dense SPD matrix M Mᵀ / n + I (the entries of M uniform in [−1, 1], column by column).
 MatX random_dense_spd(int n, std::mt19937& g) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -102,7 +72,7 @@ TEST(SupernodalLlt, FactorEqualsCholmodsSupernodalFactor) {
   c.print = 0;
   for (int trial = 0; trial < 6; ++trial) {
     const int n = 80 + 70 * trial;
-    const SpMat A = random_spd(n, 2 + trial % 3, trial, 20 + 15 * trial, g);
+    const SpMat A = test::random_spd(n, 2 + trial % 3, trial, 20 + 15 * trial, g);
     cholmod_sparse v = lower_view(A);
     c.supernodal = CHOLMOD_SUPERNODAL;
     c.nmethods = 1;
@@ -193,7 +163,7 @@ TEST(SupernodalLlt, RandomPatternsMatchDenseCholesky) {
   std::mt19937 g(22);
   for (int trial = 0; trial < 8; ++trial) {
     const int n = 60 + 55 * trial;
-    const SpMat A = random_spd(n, 1 + trial % 4, trial % 3, 30 + 25 * trial, g);
+    const SpMat A = test::random_spd(n, 1 + trial % 4, trial % 3, 30 + 25 * trial, g);
     CholmodSolver s;
     ASSERT_EQ(s.kernel(), FactorKernel::supernodal);  // the default
     if (trial % 2) s.set_eliminate_last({0, n / 3, n / 2, n - 1});
@@ -293,7 +263,7 @@ TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
   c.print = 0;
   for (int trial = 0; trial < 4; ++trial) {
     const int n = 400 + 111 * trial;
-    const SpMat A = random_spd(n, 2 + trial % 2, 2 + trial, 230 + 37 * trial, g);
+    const SpMat A = test::random_spd(n, 2 + trial % 2, 2 + trial, 230 + 37 * trial, g);
     cholmod_sparse v = lower_view(A);
     c.supernodal = CHOLMOD_SUPERNODAL;
     cholmod_factor* L = cholmod_analyze(&v, &c);

@@ -60,6 +60,19 @@ std::unique_ptr<Setup> make_setup(int layers = 11, int per_layer = 16, double sh
   st->sys.contact.alarm_distance = 0.004;
   return st;
 }
+
+// Two runs' frames agree bit for bit: the contact count, the arm's joints and free nodes, the
+// tissue's positions and velocities, the contact forces (fatal on the first difference)
+void expect_same_frame(const FrameReport& ra, const FrameReport& rb, const CoupledState& a, const CoupledState& b,
+                       int frame) {
+  ASSERT_TRUE(ra.status.ok() && rb.status.ok()) << "frame " << frame;
+  ASSERT_EQ(ra.num_contacts, rb.num_contacts) << "frame " << frame;
+  ASSERT_EQ(a.arm.q_r, b.arm.q_r) << "frame " << frame;
+  ASSERT_EQ(a.arm.x_n, b.arm.x_n) << "frame " << frame;
+  ASSERT_EQ(a.tissue.p, b.tissue.p) << "frame " << frame;
+  ASSERT_EQ(a.tissue.v, b.tissue.v) << "frame " << frame;
+  ASSERT_EQ(a.lambda_c, b.lambda_c) << "frame " << frame;
+}
 }  // namespace
 
 TEST(ContactFrame, ComplianceEqualsDenseSchurComplement) {
@@ -233,12 +246,8 @@ TEST(ContactFrame, KeptTissueFactorGivesTheSameFramesBitForBit) {
     wb.tissue.assembled_for = 0;
     const FrameReport ra = step_frame(st->sys, a, set, EffectorTask{}, wa);
     const FrameReport rb = step_frame(st->sys, b, set, EffectorTask{}, wb);
-    ASSERT_TRUE(ra.status.ok() && rb.status.ok()) << "frame " << frame;
-    ASSERT_EQ(ra.num_contacts, rb.num_contacts) << "frame " << frame;
-    ASSERT_EQ(a.arm.q_r, b.arm.q_r) << "frame " << frame;
-    ASSERT_EQ(a.tissue.p, b.tissue.p) << "frame " << frame;
-    ASSERT_EQ(a.tissue.v, b.tissue.v) << "frame " << frame;
-    ASSERT_EQ(a.lambda_c, b.lambda_c) << "frame " << frame;
+    expect_same_frame(ra, rb, a, b, frame);
+    if (::testing::Test::HasFatalFailure()) return;
     contact_frames += a.lambda_c.size() > 0 && a.lambda_c.sum() > 0;
   }
   std::printf("  %d frames with contact force; tissue factorizations %ld kept vs %ld forgotten, %ld "
@@ -276,12 +285,8 @@ TEST(ContactFrame, WorkspaceWithCopiedAnalysesGivesTheSameFrames) {
     set.q_target = q;
     const FrameReport ra = step_frame(st->sys, a, set, EffectorTask{}, wa);
     const FrameReport rb = step_frame(st->sys, b, set, EffectorTask{}, wb);
-    ASSERT_TRUE(ra.status.ok() && rb.status.ok()) << "frame " << frame;
-    ASSERT_EQ(ra.num_contacts, rb.num_contacts) << "frame " << frame;
-    ASSERT_EQ(a.arm.q_r, b.arm.q_r) << "frame " << frame;
-    ASSERT_EQ(a.arm.x_n, b.arm.x_n) << "frame " << frame;
-    ASSERT_EQ(a.tissue.p, b.tissue.p) << "frame " << frame;
-    ASSERT_EQ(a.lambda_c, b.lambda_c) << "frame " << frame;
+    expect_same_frame(ra, rb, a, b, frame);
+    if (::testing::Test::HasFatalFailure()) return;
     contact_frames += a.lambda_c.size() > 0 && a.lambda_c.sum() > 0;
   }
   EXPECT_GT(contact_frames, 10);

@@ -109,6 +109,8 @@ class SupernodalLlt {
  private:
   void build(int n, int nsuper, const int* super, const int* pi, const int* px, const int* s);
   void forward_supernode(int t, Ref<MatX> X);
+  // lower_solve_in_place's turn of supernode t: skipped when its rows of X are all zero (exact)
+  void forward_turn(int t, Ref<MatX> X);
   double* scratch(Eigen::Index size);
 
   int n_ = 0, nsuper_ = 0;

@@ -59,12 +59,6 @@ void sub_product(MC&& C, const MA& A, const MB& B) {
 // diagonal are skipped, the others are computed in full (entries above the diagonal included,
 // which no caller reads).
 constexpr Index kDepthChunk = 256;
-// products of fewer rows stay with sub_avx2 in kernel level 2 (measured on the ×1 and ×8 tissue
-// factorizations: below ~128 rows the 16-row tiles gain nothing and the AVX2 tail dominates;
-// 64 measured within 2 %, 32 slower). The column panels' eight-column products (panel_llt_avx2)
-// take the 16-row tiles from 16 rows on: there the rows are all the panel's, one product per
-// block, and the tail is at most 15 rows of many.
-constexpr Index kWideRows = 128;
 
 // A tile of C (`rows` ≤ 8 rows × NR columns) −= A B' over depth kc ≤ kDepthChunk (Overwrite:
 // C = −A B', C not read). A partial tile (rows < 8) runs on zero-padded local copies of its rows
@@ -182,33 +176,60 @@ __attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double
   }
 }
 
+// At most 8 rows (those of `mask`) × NR columns of C −= A B' with one 512-bit vector per column:
+// the rows past the 16-row tiles, and products of fewer than 16 rows. Masked-off lanes are
+// neither loaded nor stored (AVX-512 masked loads do not fault on them), so no access leaves the
+// rows the tile owns; each entry is the chain of fused multiply-adds of tile16_sub.
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile8_sub(__mmask8 mask, Index kc, const double* A, Index lda,
+                                                         const double* B, Index bp, Index bj, double* C, Index ldc,
+                                                         bool overwrite) {
+  __m512d acc[NR];
+  for (int j = 0; j < NR; ++j) acc[j] = _mm512_setzero_pd();
+  for (Index p = 0; p < kc; ++p) {
+    const __m512d a = _mm512_maskz_loadu_pd(mask, A + p * lda);
+    const double* b = B + p * bp;
+    for (int j = 0; j < NR; ++j) acc[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(b[j * bj]), acc[j]);
+  }
+  for (int j = 0; j < NR; ++j) {
+    double* c = C + j * ldc;
+    const __m512d c0 = overwrite ? _mm512_setzero_pd() : _mm512_maskz_loadu_pd(mask, c);
+    _mm512_mask_storeu_pd(c, mask, _mm512_sub_pd(c0, acc[j]));
+  }
+}
+
+// Every row count: 16-row tiles, then the last m mod 16 rows in 8-row masked tiles; columns in
+// groups of 8, the last n mod 8 as one group (NR = 1 … 7). With `lower`, a column group's tiles
+// start at its first column rounded down to a multiple of 8.
 __attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, Index k, const double* A, Index lda,
                                                              const double* B, Index bp, Index bj, double* C,
                                                              Index ldc, bool lower, bool overwrite = false) {
-  const Index m16 = m / 16 * 16, m8 = m / 8 * 8, tail = m - m8;
-  alignas(32) double packed[8 * kDepthChunk];  // the partial row tile's rows of A, zero-padded
   for (Index p0 = 0; p0 < k; p0 += kDepthChunk) {
     const Index kc = std::min(kDepthChunk, k - p0);
     const double* Ak = A + p0 * lda;
     const double* Bk = B + p0 * bp;
     const bool ow = overwrite && p0 == 0;  // later depth chunks accumulate
-    if (tail > 0)
-      for (Index p = 0; p < kc; ++p)
-        for (Index i = 0; i < 8; ++i) packed[8 * p + i] = i < tail ? Ak[m8 + i + p * lda] : 0.0;
     auto columns = [&]<int NR>(Index j) {
-      for (Index i = lower ? j / 16 * 16 : 0; i < m16; i += 16)
-        tile16_sub<NR>(kc, Ak + i, lda, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
-      // the rows past the 16-row tiles by the AVX2 tiles, at most 4 columns at a time (8 would need
-      // more than the 16 ymm registers AVX2 code can name)
-      for (Index i = std::max(m16, lower ? j / 8 * 8 : 0); i < m; i += 8)
-        for (Index jj = j; jj < j + NR; jj += std::min(NR, 4))
-          tile_sub<(NR < 4 ? NR : 4)>(std::min<Index>(8, m - i), kc, Ak + i, lda, packed, Bk + jj * bj, bp, bj,
-                                      C + i + jj * ldc, ldc, ow);
+      Index i = lower ? j / 8 * 8 : 0;
+      for (; i + 16 <= m; i += 16) tile16_sub<NR>(kc, Ak + i, lda, Bk + j * bj, bp, bj, C + i + j * ldc, ldc, ow);
+      for (; i < m; i += 8) {
+        const Index r = std::min<Index>(8, m - i);
+        tile8_sub<NR>(static_cast<__mmask8>((1u << r) - 1u), kc, Ak + i, lda, Bk + j * bj, bp, bj, C + i + j * ldc,
+                      ldc, ow);
+      }
     };
     Index j = 0;
     for (; j + 8 <= n; j += 8) columns.template operator()<8>(j);
-    for (; j + 4 <= n; j += 4) columns.template operator()<4>(j);
-    for (; j < n; ++j) columns.template operator()<1>(j);
+    switch (n - j) {
+      case 7: columns.template operator()<7>(j); break;
+      case 6: columns.template operator()<6>(j); break;
+      case 5: columns.template operator()<5>(j); break;
+      case 4: columns.template operator()<4>(j); break;
+      case 3: columns.template operator()<3>(j); break;
+      case 2: columns.template operator()<2>(j); break;
+      case 1: columns.template operator()<1>(j); break;
+      default: break;
+    }
   }
 }
 #endif
@@ -220,7 +241,7 @@ void sub_abt_lower(MC&& C, const MA& A, const MB& B, int simd, bool overwrite = 
   const Index m = A.rows(), k = A.cols(), n = B.rows();
 #if HYPLAN_SUPERNODAL_AVX2
   if (simd && m > 0 && n > 0 && k > 0) {
-    (simd >= 2 && m >= kWideRows ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), B.outerStride(), 1,
+    (simd >= 2 ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), B.outerStride(), 1,
                                            C.data(), C.outerStride(), true, overwrite);
     return;
   }
@@ -236,7 +257,7 @@ void sub_ab(MC&& C, const MA& A, const MB& B, int simd, bool overwrite = false) 
   const Index m = A.rows(), k = A.cols(), n = B.cols();
 #if HYPLAN_SUPERNODAL_AVX2
   if (simd && m > 0 && n > 0 && k > 0) {
-    (simd >= 2 && m >= kWideRows ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), 1, B.outerStride(),
+    (simd >= 2 ? sub_avx512 : sub_avx2)(m, n, k, A.data(), A.outerStride(), B.data(), 1, B.outerStride(),
                                            C.data(), C.outerStride(), false, overwrite);
     return;
   }
@@ -391,6 +412,27 @@ __attribute__((target("avx2,fma"))) inline void solve_rows_lt(double* x, Index l
   }
 }
 
+// The same solve eight rows per 512-bit vector (the same operations on each entry, so the same
+// bits), the last rows < 8 by solve_rows_lt.
+template <int Wt>
+__attribute__((target("avx512f,avx2,fma"))) inline void solve_rows_lt_wide(double* x, Index lda, Index m0, Index m,
+                                                                             const double* c, const double* inv) {
+  double l[Wt][Wt];
+  for (int j = 0; j < Wt; ++j)
+    for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
+  Index i = m0;
+  for (; i + 8 <= m; i += 8) {
+    __m512d y[Wt];
+    for (int j = 0; j < Wt; ++j) {
+      __m512d t = _mm512_loadu_pd(x + j * lda + i);
+      for (int j2 = 0; j2 < j; ++j2) t = _mm512_fnmadd_pd(_mm512_set1_pd(l[j][j2]), y[j2], t);
+      y[j] = _mm512_mul_pd(t, _mm512_set1_pd(inv[j]));
+      _mm512_storeu_pd(x + j * lda + i, y[j]);
+    }
+  }
+  if (i < m) solve_rows_lt<Wt>(x, lda, i, m, c, inv);
+}
+
 // One column panel of a supernode (`rows` rows from its diagonal, b ≤ kPanel columns, entry (i, j)
 // at a[i + j·lda]; the updates from the columns left of the panel are in): L of its b × b diagonal
 // block and of the rows below, left-looking in blocks of eight columns. Each block's columns take
@@ -403,7 +445,7 @@ __attribute__((target("avx2,fma"))) Index panel_llt_avx2(double* a, Index lda, I
   for (Index jb = 0; jb < b; jb += kW) {
     const Index w = std::min(kW, b - jb), m = rows - jb;
     double* c = a + jb + jb * lda;  // the block's diagonal entry (jb, jb)
-    if (jb > 0) (simd >= 2 && m >= 16 ? sub_avx512 : sub_avx2)(m, w, jb, a + jb, lda, a + jb, lda, 1, c, lda, true, false);
+    if (jb > 0) (simd >= 2 ? sub_avx512 : sub_avx2)(m, w, jb, a + jb, lda, a + jb, lda, 1, c, lda, true, false);
     double inv[kW];
     for (Index j = 0; j < w; ++j) {
       double* cj = c + j * lda;
@@ -419,15 +461,19 @@ __attribute__((target("avx2,fma"))) Index panel_llt_avx2(double* a, Index lda, I
       cj[j] = d;
       for (Index i = j + 1; i < w; ++i) cj[i] *= inv[j];
     }
+    // the rows below the block's triangle (eight per vector at level 2: the same bits)
+    const auto solve = [&]<int Wt>() {
+      (simd >= 2 ? solve_rows_lt_wide<Wt> : solve_rows_lt<Wt>)(c, lda, w, m, c, inv);
+    };
     switch (w) {
-      case 8: solve_rows_lt<8>(c, lda, w, m, c, inv); break;
-      case 7: solve_rows_lt<7>(c, lda, w, m, c, inv); break;
-      case 6: solve_rows_lt<6>(c, lda, w, m, c, inv); break;
-      case 5: solve_rows_lt<5>(c, lda, w, m, c, inv); break;
-      case 4: solve_rows_lt<4>(c, lda, w, m, c, inv); break;
-      case 3: solve_rows_lt<3>(c, lda, w, m, c, inv); break;
-      case 2: solve_rows_lt<2>(c, lda, w, m, c, inv); break;
-      default: solve_rows_lt<1>(c, lda, w, m, c, inv); break;
+      case 8: solve.template operator()<8>(); break;
+      case 7: solve.template operator()<7>(); break;
+      case 6: solve.template operator()<6>(); break;
+      case 5: solve.template operator()<5>(); break;
+      case 4: solve.template operator()<4>(); break;
+      case 3: solve.template operator()<3>(); break;
+      case 2: solve.template operator()<2>(); break;
+      default: solve.template operator()<1>(); break;
     }
   }
   return -1;

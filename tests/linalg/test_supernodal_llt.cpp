@@ -250,11 +250,69 @@ TEST(SupernodalLlt, RejectsInconsistentSymbolicArrays) {
   EXPECT_THROW(sn.analyze(4, 3, super3.data(), pi3.data(), px3.data(), not_closed.data()), InputError);
 }
 
+namespace {
+// Factorizes A on CHOLMOD's supernodal analysis with the AVX2 tiles and with the AVX-512 ones
+// (use_wide) and solves for three random right-hand sides; returns the number of factor entries
+// (the lower triangles of the diagonal blocks and the blocks below) that differ, and checks the
+// solves are the same bits and right (P A Pᵀ x = P b). `tallest`: the most rows of a supernode.
+long wide_vs_avx2_differ(const SpMat& A, cholmod_common& c, int& tallest, const std::string& what) {
+  const int n = static_cast<int>(A.rows());
+  cholmod_sparse v = lower_view(A);
+  c.supernodal = CHOLMOD_SUPERNODAL;
+  cholmod_factor* L = cholmod_analyze(&v, &c);
+  EXPECT_NE(L, nullptr);
+  if (L == nullptr) return -1;
+  const int* super = static_cast<const int*>(L->super);
+  const int* pi = static_cast<const int*>(L->pi);
+  const int* px = static_cast<const int*>(L->px);
+  const int* perm = static_cast<const int*>(L->Perm);
+  // P A Pᵀ's lower triangle into the supernodal layout
+  std::vector<int> inv(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) inv[static_cast<size_t>(perm[k])] = k;
+  tallest = 0;
+  for (size_t t = 0; t < L->nsuper; ++t) tallest = std::max(tallest, pi[t + 1] - pi[t]);
+  std::vector<SupernodalLlt> sn(2);
+  MatX X[2];
+  const MatX B = MatX::Random(n, 3);
+  for (int w = 0; w < 2; ++w) {
+    sn[w].use_wide(w == 1);
+    EXPECT_EQ(sn[w].uses_wide(), w == 1);
+    sn[w].analyze(n, static_cast<int>(L->nsuper), super, pi, px, static_cast<const int*>(L->s));
+    std::vector<long> dest(static_cast<size_t>(A.nonZeros()), -1);
+    for (int j = 0; j < n; ++j)
+      for (int p = A.outerIndexPtr()[j]; p < A.outerIndexPtr()[j + 1]; ++p) {
+        const int r = inv[static_cast<size_t>(A.innerIndexPtr()[p])], col = inv[static_cast<size_t>(j)];
+        if (r >= col) dest[static_cast<size_t>(p)] = sn[w].position(r, col);
+      }
+    EXPECT_EQ(sn[w].factorize(A.valuePtr(), dest.data(), A.nonZeros()), -1) << what;
+    X[w] = B;
+    sn[w].solve_in_place(X[w]);
+  }
+  long differ = 0;
+  for (size_t t = 0; t < L->nsuper; ++t) {
+    const int nc = super[t + 1] - super[t], nr = pi[t + 1] - pi[t];
+    for (int jj = 0; jj < nc; ++jj)
+      for (int ii = jj; ii < nr; ++ii) {
+        const size_t k = static_cast<size_t>(px[t] + static_cast<long>(jj) * nr + ii);
+        differ += sn[0].values()[k] != sn[1].values()[k];
+      }
+  }
+  EXPECT_TRUE((X[0].array() == X[1].array()).all()) << what;
+  MatX PAP(n, n);
+  const MatX Ad(A);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) PAP(i, j) = Ad(perm[i], perm[j]);
+  const MatX Xd = PAP.llt().solve(B);
+  EXPECT_LT((X[1] - Xd).cwiseAbs().maxCoeff(), 1e-11 * Xd.cwiseAbs().maxCoeff()) << what;
+  cholmod_free_factor(&L, &c);
+  return differ;
+}
+}  // namespace
+
 // The AVX-512 tiles (use_wide) compute every entry by the same chain of fused multiply-adds as
-// the AVX2 ones: the factor (the lower triangles of the diagonal blocks and the blocks below) and
-// the solves are the same bits, on CHOLMOD's analyses of random patterns whose dense clusters
-// give updates of 128 rows and more (the products that take the wide tiles), row counts not
-// multiples of 16 included.
+// the AVX2 ones: the factor and the solves are the same bits, on CHOLMOD's analyses of random
+// patterns whose dense clusters give updates of 128 rows and more, row counts not multiples of 16
+// included.
 TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
   if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
   std::mt19937 g(24);
@@ -264,58 +322,49 @@ TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
   for (int trial = 0; trial < 4; ++trial) {
     const int n = 400 + 111 * trial;
     const SpMat A = test::random_spd(n, 2 + trial % 2, 2 + trial, 230 + 37 * trial, g);
-    cholmod_sparse v = lower_view(A);
-    c.supernodal = CHOLMOD_SUPERNODAL;
-    cholmod_factor* L = cholmod_analyze(&v, &c);
-    ASSERT_NE(L, nullptr);
-    const int* super = static_cast<const int*>(L->super);
-    const int* pi = static_cast<const int*>(L->pi);
-    const int* px = static_cast<const int*>(L->px);
-    const int* perm = static_cast<const int*>(L->Perm);
-    // P A Pᵀ's lower triangle into the supernodal layout
-    std::vector<int> inv(static_cast<size_t>(n));
-    for (int k = 0; k < n; ++k) inv[static_cast<size_t>(perm[k])] = k;
     int tallest = 0;
-    for (size_t t = 0; t < L->nsuper; ++t) tallest = std::max(tallest, pi[t + 1] - pi[t]);
-    ASSERT_GE(tallest, 160) << "trial " << trial << ": no update large enough for the wide tiles";
-    std::vector<SupernodalLlt> sn(2);
-    MatX X[2];
-    const MatX B = MatX::Random(n, 3);
-    for (int w = 0; w < 2; ++w) {
-      sn[w].use_wide(w == 1);
-      ASSERT_EQ(sn[w].uses_wide(), w == 1);
-      sn[w].analyze(n, static_cast<int>(L->nsuper), super, pi, px, static_cast<const int*>(L->s));
-      std::vector<long> dest(static_cast<size_t>(A.nonZeros()), -1);
-      for (int j = 0; j < n; ++j)
-        for (int p = A.outerIndexPtr()[j]; p < A.outerIndexPtr()[j + 1]; ++p) {
-          const int r = inv[static_cast<size_t>(A.innerIndexPtr()[p])], col = inv[static_cast<size_t>(j)];
-          if (r >= col) dest[static_cast<size_t>(p)] = sn[w].position(r, col);
-        }
-      ASSERT_EQ(sn[w].factorize(A.valuePtr(), dest.data(), A.nonZeros()), -1) << "trial " << trial;
-      X[w] = B;
-      sn[w].solve_in_place(X[w]);
-    }
-    long compared = 0, differ = 0;
-    for (size_t t = 0; t < L->nsuper; ++t) {
-      const int nc = super[t + 1] - super[t], nr = pi[t + 1] - pi[t];
-      for (int jj = 0; jj < nc; ++jj)
-        for (int ii = jj; ii < nr; ++ii, ++compared) {
-          const size_t k = static_cast<size_t>(px[t] + static_cast<long>(jj) * nr + ii);
-          differ += sn[0].values()[k] != sn[1].values()[k];
-        }
-    }
-    EXPECT_EQ(differ, 0) << "trial " << trial << ": " << differ << " of " << compared << " factor entries differ";
-    EXPECT_TRUE((X[0].array() == X[1].array()).all()) << "trial " << trial;
-    // and the factor is right: P A Pᵀ x = P b
-    MatX PAP(n, n);
-    const MatX Ad(A);
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) PAP(i, j) = Ad(perm[i], perm[j]);
-    const MatX Xd = PAP.llt().solve(B);
-    EXPECT_LT((X[1] - Xd).cwiseAbs().maxCoeff(), 1e-11 * Xd.cwiseAbs().maxCoeff()) << "trial " << trial;
-    cholmod_free_factor(&L, &c);
+    const std::string what = "trial " + std::to_string(trial);
+    EXPECT_EQ(wide_vs_avx2_differ(A, c, tallest, what), 0) << what;
+    EXPECT_GE(tallest, 160) << what << ": no update large enough for the 16-row tiles";
   }
   cholmod_finish(&c);
+}
+
+// At kernel level 2 every product takes the AVX-512 tiles, the small ones too (8-row masked
+// tiles for the rows past the 16-row tiles and for products of fewer than 16 rows; column groups
+// of 1 … 7): the same bits as the AVX2 tiles on small random patterns (supernodes of a few rows)
+// and on single dense supernodes of every size from 1 to 40 columns and around the tile sizes.
+TEST(SupernodalLlt, WideTilesOnSmallProductsGiveTheSameBits) {
+  if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
+  std::mt19937 g(26);
+  cholmod_common c;
+  cholmod_start(&c);
+  c.print = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const int n = 20 + 23 * trial;
+    const SpMat A = test::random_spd(n, 1 + trial % 3, trial % 2, 4 + 3 * trial, g);
+    int tallest = 0;
+    const std::string what = "pattern " + std::to_string(trial) + " (n " + std::to_string(n) + ")";
+    EXPECT_EQ(wide_vs_avx2_differ(A, c, tallest, what), 0) << what;
+  }
+  cholmod_finish(&c);
+  std::vector<int> sizes(40);
+  std::iota(sizes.begin(), sizes.end(), 1);
+  for (int n : {47, 63, 64, 65, 71, 100, 129}) sizes.push_back(n);
+  for (int n : sizes) {
+    const MatX A = random_dense_spd(n, g);
+    std::vector<SupernodalLlt> sn(2);
+    for (int w = 0; w < 2; ++w) {
+      sn[w].use_wide(w == 1);
+      analyze_dense(sn[w], n);
+      ASSERT_EQ(factorize_dense(sn[w], A), -1) << n;
+    }
+    long differ = 0;
+    for (int j = 0; j < n; ++j)
+      for (int i = j; i < n; ++i)
+        differ += sn[0].values()[static_cast<size_t>(j) * n + i] != sn[1].values()[static_cast<size_t>(j) * n + i];
+    EXPECT_EQ(differ, 0) << "dense " << n;
+  }
 }
 
 // The wide tiles on one dense 517-column supernode: the panel updates from column 320 on are

@@ -54,11 +54,12 @@ constexpr int kChunk = 40;  // blocks rotated together (an 8-node element's 36 i
 // (the SoA layout), R K Rᵀ is 54 fused multiply-adds on them, and two 4×4 transposes turn the
 // result back into each block's nine contiguous accumulator values (two vector adds and one scalar
 // per block instead of nine scalar ones). The last nb mod 4 blocks take the scalar formula.
-__attribute__((target("avx2,fma"))) void rotate_add_avx2(const double* R, long nb, const double* K,
-                                                          const int* pair, double* acc) {
+// (blocks from `first` on: rotate_add_avx512 hands over its last nb mod 8 blocks)
+__attribute__((target("avx2,fma"))) void rotate_add_avx2_from(const double* R, long nb, long first, const double* K,
+                                                               const int* pair, double* acc) {
   __m256d r[9];
   for (int i = 0; i < 9; ++i) r[i] = _mm256_set1_pd(R[i]);  // R(i, j) = R[i + 3j]
-  long b = 0;
+  long b = first;
   for (; b + 4 <= nb; b += 4) {
     __m256d k[9], o[9];
     for (int j = 0; j < 9; ++j) k[j] = _mm256_loadu_pd(K + j * nb + b);  // K(c, e) = k[c + 3e]
@@ -100,6 +101,64 @@ __attribute__((target("avx2,fma"))) void rotate_add_avx2(const double* R, long n
       for (int d = 0; d < 3; ++d) a[i + 3 * d] += R[i] * T[3 * d] + R[i + 3] * T[1 + 3 * d] + R[i + 6] * T[2 + 3 * d];
   }
 }
+
+// The same eight blocks per step with 512-bit vectors (processors whose 512-bit FMAs run at full
+// width: half the FMA instructions): the same operations on each block, in the same element order,
+// and the last nb mod 8 blocks by rotate_add_avx2 (four at a time, then its scalar formula), so
+// the accumulator gets the same bits. An 8 × 8 transpose (three rounds of shuffles) turns the
+// first eight entries of the eight blocks into one vector per block; the ninth goes one by one.
+// (GCC 12 warns that the shuffles' internal "undefined" source may be used uninitialized: its
+// headers' false positive, not this code's; silenced for this function only)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f,avx2,fma"))) void rotate_add_avx512(const double* R, long nb, const double* K,
+                                                                   const int* pair, double* acc) {
+  __m512d r[9];
+  for (int i = 0; i < 9; ++i) r[i] = _mm512_set1_pd(R[i]);
+  long b = 0;
+  for (; b + 8 <= nb; b += 8) {
+    __m512d k[9], o[9];
+    for (int j = 0; j < 9; ++j) k[j] = _mm512_loadu_pd(K + j * nb + b);
+    for (int d = 0; d < 3; ++d) {
+      __m512d t[3];
+      for (int c = 0; c < 3; ++c)
+        t[c] = _mm512_fmadd_pd(k[c + 6], r[d + 6], _mm512_fmadd_pd(k[c + 3], r[d + 3], _mm512_mul_pd(k[c], r[d])));
+      for (int a = 0; a < 3; ++a)
+        o[a + 3 * d] = _mm512_fmadd_pd(r[a + 6], t[2], _mm512_fmadd_pd(r[a + 3], t[1], _mm512_mul_pd(r[a], t[0])));
+    }
+    // o[e] lane l = entry e of block b + l  →  y[l] = entries 0 … 7 of block b + l
+    __m512d t[8], s[8], y[8];
+    for (int q = 0; q < 4; ++q) {
+      t[2 * q] = _mm512_unpacklo_pd(o[2 * q], o[2 * q + 1]);
+      t[2 * q + 1] = _mm512_unpackhi_pd(o[2 * q], o[2 * q + 1]);
+    }
+    for (int q = 0; q < 2; ++q)
+      for (int h = 0; h < 2; ++h) {
+        s[4 * q + h] = _mm512_shuffle_f64x2(t[4 * q + h], t[4 * q + 2 + h], 0x44);
+        s[4 * q + 2 + h] = _mm512_shuffle_f64x2(t[4 * q + h], t[4 * q + 2 + h], 0xEE);
+      }
+    for (int h = 0; h < 2; ++h) {
+      y[0 + h] = _mm512_shuffle_f64x2(s[0 + h], s[4 + h], 0x88);
+      y[2 + h] = _mm512_shuffle_f64x2(s[0 + h], s[4 + h], 0xDD);
+      y[4 + h] = _mm512_shuffle_f64x2(s[2 + h], s[6 + h], 0x88);
+      y[6 + h] = _mm512_shuffle_f64x2(s[2 + h], s[6 + h], 0xDD);
+    }
+    alignas(64) double last[8];
+    _mm512_store_pd(last, o[8]);
+    for (int l = 0; l < 8; ++l) {
+      double* a = acc + pair[b + l];
+      _mm512_storeu_pd(a, _mm512_add_pd(_mm512_loadu_pd(a), y[l]));
+      a[8] += last[l];
+    }
+  }
+  // the rest (nb mod 8 blocks) as rotate_add_avx2 does them: its SoA stride is still nb
+  if (b < nb) rotate_add_avx2_from(R, nb, b, K, pair, acc);
+}
+#pragma GCC diagnostic pop
+
+void rotate_add_avx2(const double* R, long nb, const double* K, const int* pair, double* acc) {
+  rotate_add_avx2_from(R, nb, 0, K, pair, acc);
+}
 #endif
 
 void rotate_add_portable(const double* R, long nb, const double* K, const int* pair, double* acc) {
@@ -108,7 +167,8 @@ void rotate_add_portable(const double* R, long nb, const double* K, const int* p
 
 }  // namespace
 
-RotatedBlockAssembler::RotatedBlockAssembler(const SpMat& pattern) : simd_(cpu_has_avx2_fma()) {
+RotatedBlockAssembler::RotatedBlockAssembler(const SpMat& pattern)
+    : simd_(cpu_has_avx2_fma()), wide_(cpu_wide_fma_pays()) {
   HYPLAN_THROW_UNLESS(pattern.rows() == pattern.cols() && pattern.isCompressed() && pattern.rows() % 3 == 0,
                       "RotatedBlockAssembler: expected a square compressed pattern of 3 rows per node, got "
                           << pattern.rows() << "x" << pattern.cols());
@@ -201,6 +261,7 @@ void RotatedBlockAssembler::add(int e, const Mat3& R, double* acc) const {
   const double* K = K_.data() + 9 * offset_[e];
   const int* pair = pair_.data() + offset_[e];
 #if defined(__x86_64__)
+  if (simd_ && wide_) return rotate_add_avx512(R.data(), nb, K, pair, acc);
   if (simd_) return rotate_add_avx2(R.data(), nb, K, pair, acc);
 #endif
   rotate_add_portable(R.data(), nb, K, pair, acc);
@@ -212,5 +273,7 @@ void RotatedBlockAssembler::write(const double* acc, double* values) const {
 }
 
 void RotatedBlockAssembler::use_simd(bool on) { simd_ = on && cpu_has_avx2_fma(); }
+
+void RotatedBlockAssembler::use_wide(bool on) { wide_ = on && cpu_has_avx512f(); }
 
 }  // namespace hyplan

@@ -1,6 +1,6 @@
 // RotatedBlockAssembler against the dense sum Σ_e P_eᵀ (I ⊗ R_e) K_e (I ⊗ R_e)ᵀ P_e on random
 // elements (random node sets in random order, random symmetric stiffness, random rotations), with
-// the portable and the AVX2 kernels; plus its input checks.
+// the portable, the AVX2 and the AVX-512 kernels; plus its input checks.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -77,10 +77,16 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
       for (int b = 0; b < gsz; ++b)
         ref.block<3, 3>(3 * els[e].nodes[a], 3 * els[e].nodes[b]) += Ke.block<3, 3>(3 * a, 3 * b);
   }
-  for (bool simd : {false, true}) {
-    if (simd && !cpu_has_avx2_fma()) continue;
+  // the portable loop, the AVX2 kernel, the AVX-512 one (the same operations per block as AVX2:
+  // the same bits; the element sizes give block counts of every residue mod 4 and several mod 8)
+  std::vector<double> acc_avx2;
+  for (int level : {0, 1, 2}) {
+    if (level >= 1 && !cpu_has_avx2_fma()) continue;
+    if (level == 2 && !cpu_has_avx512f()) continue;
     RotatedBlockAssembler asmb(pattern);
-    asmb.use_simd(simd);
+    asmb.use_simd(level >= 1);
+    asmb.use_wide(level == 2);
+    ASSERT_EQ(asmb.uses_wide(), level == 2);
     for (const Element& el : els) asmb.add_element(el.K, el.nodes);
     ASSERT_EQ(asmb.elements(), static_cast<int>(els.size()));
     std::vector<double> acc(asmb.accumulator_size(), 0.0);
@@ -88,8 +94,10 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
     SpMat A = pattern;
     asmb.write(acc.data(), A.valuePtr());
     const MatX Ad = MatX(A);
-    EXPECT_LT((Ad - ref).cwiseAbs().maxCoeff(), 1e-13 * ref.cwiseAbs().maxCoeff()) << "simd " << simd;
-    EXPECT_TRUE((Ad.array() == Ad.transpose().array()).all()) << "simd " << simd;  // bit for bit
+    EXPECT_LT((Ad - ref).cwiseAbs().maxCoeff(), 1e-13 * ref.cwiseAbs().maxCoeff()) << "level " << level;
+    EXPECT_TRUE((Ad.array() == Ad.transpose().array()).all()) << "level " << level;  // bit for bit
+    if (level == 1) acc_avx2 = acc;
+    if (level == 2) EXPECT_EQ(acc, acc_avx2);  // bit for bit
   }
 }
 

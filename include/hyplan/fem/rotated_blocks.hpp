@@ -7,7 +7,8 @@
 /// Each element's symmetric rest stiffness K_e over its g nodes is kept as its g(g+1)/2 distinct
 /// 3×3 node blocks, oriented so that every block belongs to the lower triangle of the global
 /// matrix, in structure-of-arrays layout: the rotation R K_b Rᵀ runs over many blocks at once
-/// (vectorized; AVX2 + FMA where the processor has them, see core/cpu.hpp). The rotated blocks are
+/// (vectorized; AVX2 + FMA where the processor has them, AVX-512 where its 512-bit FMAs run at full
+/// width, see core/cpu.hpp). The rotated blocks are
 /// summed in a node-block accumulator (9 contiguous values per lower node pair of the pattern), and
 /// write() turns it into the pattern's values in one pass, upper triangle mirrored from the lower
 /// one (so the matrix is exactly symmetric). Against rotating the full 3g × 3g matrix and adding
@@ -47,6 +48,10 @@ class RotatedBlockAssembler {
   int elements() const { return static_cast<int>(offset_.size()) - 1; }
   /// Use the AVX2 kernel when the processor has one (default true); false: the portable loop.
   void use_simd(bool on);
+  /// With use_simd, eight blocks per step in 512-bit vectors where the processor has AVX-512F
+  /// (default: cpu_wide_fma_pays()). The same bits either way.
+  void use_wide(bool on);
+  bool uses_wide() const { return simd_ && wide_; }
 
  private:
   int pair_index(int rn, int cn) const;  // −1: not a lower node pair of the pattern
@@ -60,6 +65,7 @@ class RotatedBlockAssembler {
   std::vector<int> pair_;            // accumulator offset (9 · pair index) of each block
   std::vector<int> src_;             // per pattern entry: accumulator index of its value
   bool simd_ = false;
+  bool wide_ = false;
 };
 
 }  // namespace hyplan

@@ -236,12 +236,12 @@ namespace {
 // node may still hold an equally near triangle of smaller index), nodes by id, hits by triangle
 // index (looked up only on exact ties).
 inline bool queue_after(const TriangleBvh::NearestQueue::Entry& a, const TriangleBvh::NearestQueue::Entry& b,
-                        const std::vector<TriangleHit>& hits) {
+                        const TriangleBvh::NearestQueue& q) {
   if (a.d2 != b.d2) return a.d2 > b.d2;
   const bool ha = a.tag < 0, hb = b.tag < 0;
   if (ha != hb) return ha;
   if (!ha) return a.tag > b.tag;
-  return hits[size_t(-1 - a.tag)].triangle > hits[size_t(-1 - b.tag)].triangle;
+  return q.hits[size_t(q.order[size_t(-1 - a.tag)])].triangle > q.hits[size_t(q.order[size_t(-1 - b.tag)])].triangle;
 }
 }  // namespace
 
@@ -264,6 +264,7 @@ void TriangleBvh::start_nearest(const Vec3& p, double max_distance, NearestQueue
   const double p_abs = p.cwiseAbs().maxCoeff();
   queue.heap.clear();
   queue.hits.clear();
+  queue.order.clear();
   queue.run_end.clear();
   queue.passed_over = 0;
   queue.chord = std::sqrt(std::max(0.0, 2.0 - 2.0 * queue.exclude_cos));
@@ -276,7 +277,7 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
   const double p_abs = p.cwiseAbs().maxCoeff();
   const double r2 = max_distance * max_distance;
   const auto after = [&queue](const NearestQueue::Entry& a, const NearestQueue::Entry& b) {
-    return queue_after(a, b, queue.hits);
+    return queue_after(a, b, queue);
   };
   auto push = [&](const NearestQueue::Entry& e) {
     queue.heap.push_back(e);
@@ -288,9 +289,11 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
     queue.heap.pop_back();
     if (e.tag < 0) {
       // a leaf's hits wait in the heap one at a time, nearest first: the next of its run goes in
+      // (`order` holds one place per hit, so places and hits are counted alike)
       const size_t slot = size_t(-1 - e.tag);
-      if (slot + 1 < size_t(queue.run_end[slot])) push({queue.hits[slot + 1].squared_distance, e.tag - 1});
-      return &queue.hits[slot];
+      if (slot + 1 < size_t(queue.run_end[slot]))
+        push({queue.hits[size_t(queue.order[slot + 1])].squared_distance, e.tag - 1});
+      return &queue.hits[size_t(queue.order[slot])];
     }
     const Node& n = nodes_[size_t(e.tag)];
     if (excluded(n, queue)) {
@@ -315,9 +318,14 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
         queue.hits.push_back({t, cp.squared_distance, cp.point, cp.bary, cp.region});
       }
       if (queue.hits.size() == run) continue;
-      std::sort(queue.hits.begin() + static_cast<long>(run), queue.hits.end(), TriangleHit::nearer);
-      queue.run_end.resize(queue.hits.size(), static_cast<int>(queue.hits.size()));
-      push({queue.hits[run].squared_distance, -1 - static_cast<int>(run)});
+      // sorted by index (a hit is 72 bytes: moving the hits themselves was a fifth of the query)
+      const int end = static_cast<int>(queue.hits.size());
+      for (int k = static_cast<int>(run); k < end; ++k) queue.order.push_back(k);
+      std::sort(queue.order.begin() + static_cast<long>(run), queue.order.end(), [&queue](int x, int y) {
+        return TriangleHit::nearer(queue.hits[size_t(x)], queue.hits[size_t(y)]);
+      });
+      queue.run_end.resize(queue.hits.size(), end);
+      push({queue.hits[size_t(queue.order[run])].squared_distance, -1 - static_cast<int>(run)});
       continue;
     }
     for (int c : {n.left, n.right}) {

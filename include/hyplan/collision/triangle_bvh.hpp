@@ -60,11 +60,12 @@ class TriangleBvh {
   struct NearestQueue {
     struct Entry {
       double d2;  // box bound (node) or triangle distance (hit) [m²]
-      int tag;    // ≥ 0: node id; < 0: hit, its place in `hits` is −1 − tag
+      int tag;    // ≥ 0: node id; < 0: hit, its place in `order` is −1 − tag
     };
     std::vector<Entry> heap;
-    std::vector<TriangleHit> hits;  // each opened leaf's hits, sorted, as one run
-    std::vector<int> run_end;       // per hit: the end of its run in `hits`
+    std::vector<TriangleHit> hits;  // each opened leaf's hits, in the leaf's order
+    std::vector<int> order;         // per leaf, its hits' indices sorted (TriangleHit::nearer), one run
+    std::vector<int> run_end;       // per place in `order`: the end of its run
     /// Triangles to pass over without computing their distance: those whose unit normal (face
     /// normal × normal_sign) has a dot product ≥ exclude_cos with one of these unit vectors; whole
     /// subtrees whose normals all do are not opened (each node bounds its normals by a ball,

@@ -152,7 +152,7 @@ __attribute__((target("avx2,fma"))) void sub_avx2(Index m, Index n, Index k, con
 // instruction. Every entry of C is the same chain of fused multiply-adds over the same depth
 // chunks as in sub_avx2 (C −= Σ_p a_ip b_pj, summed from p = 0 in each chunk of kDepthChunk), so
 // the two kernels give identical bits; the tiling only changes which entries are computed
-// together. The last m mod 16 rows are sub_avx2's 8-row and partial tiles.
+// together. The last m mod 16 rows are tile8_sub's (below).
 template <int NR>
 __attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double* A, Index lda, const double* B,
                                                           Index bp, Index bj, double* C, Index ldc, bool overwrite) {
@@ -433,6 +433,16 @@ __attribute__((target("avx512f,avx2,fma"))) inline void solve_rows_lt_wide(doubl
   if (i < m) solve_rows_lt<Wt>(x, lda, i, m, c, inv);
 }
 
+// The level's row solve (an AVX2-targeted dispatcher, so that the AVX2 one stays inlinable there)
+template <int Wt>
+__attribute__((target("avx2,fma"))) inline void solve_rows(int simd, double* x, Index lda, Index m0, Index m,
+                                                            const double* c, const double* inv) {
+  if (simd >= 2)
+    solve_rows_lt_wide<Wt>(x, lda, m0, m, c, inv);
+  else
+    solve_rows_lt<Wt>(x, lda, m0, m, c, inv);
+}
+
 // One column panel of a supernode (`rows` rows from its diagonal, b ≤ kPanel columns, entry (i, j)
 // at a[i + j·lda]; the updates from the columns left of the panel are in): L of its b × b diagonal
 // block and of the rows below, left-looking in blocks of eight columns. Each block's columns take
@@ -462,18 +472,15 @@ __attribute__((target("avx2,fma"))) Index panel_llt_avx2(double* a, Index lda, I
       for (Index i = j + 1; i < w; ++i) cj[i] *= inv[j];
     }
     // the rows below the block's triangle (eight per vector at level 2: the same bits)
-    const auto solve = [&]<int Wt>() {
-      (simd >= 2 ? solve_rows_lt_wide<Wt> : solve_rows_lt<Wt>)(c, lda, w, m, c, inv);
-    };
     switch (w) {
-      case 8: solve.template operator()<8>(); break;
-      case 7: solve.template operator()<7>(); break;
-      case 6: solve.template operator()<6>(); break;
-      case 5: solve.template operator()<5>(); break;
-      case 4: solve.template operator()<4>(); break;
-      case 3: solve.template operator()<3>(); break;
-      case 2: solve.template operator()<2>(); break;
-      default: solve.template operator()<1>(); break;
+      case 8: solve_rows<8>(simd, c, lda, w, m, c, inv); break;
+      case 7: solve_rows<7>(simd, c, lda, w, m, c, inv); break;
+      case 6: solve_rows<6>(simd, c, lda, w, m, c, inv); break;
+      case 5: solve_rows<5>(simd, c, lda, w, m, c, inv); break;
+      case 4: solve_rows<4>(simd, c, lda, w, m, c, inv); break;
+      case 3: solve_rows<3>(simd, c, lda, w, m, c, inv); break;
+      case 2: solve_rows<2>(simd, c, lda, w, m, c, inv); break;
+      default: solve_rows<1>(simd, c, lda, w, m, c, inv); break;
     }
   }
   return -1;

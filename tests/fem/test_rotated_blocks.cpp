@@ -22,14 +22,15 @@ struct Element {
 
 std::vector<Element> random_elements(int nodes, int count, std::mt19937& g) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const int sizes[] = {1, 3, 8, 12, 18};
+  // block counts g(g+1)/2 = 1, 6, 36, 78, 171, 10, 15, 21, 28, 136: every residue mod 8
+  const int sizes[] = {1, 3, 8, 12, 18, 4, 5, 6, 7, 16};
   std::vector<Element> els;
   for (int e = 0; e < count; ++e) {
     Element el;
     std::vector<int> all(nodes);
     std::iota(all.begin(), all.end(), 0);
     std::shuffle(all.begin(), all.end(), g);  // distinct nodes, in no particular order
-    el.nodes.assign(all.begin(), all.begin() + sizes[e % 5]);
+    el.nodes.assign(all.begin(), all.begin() + sizes[e % 10]);
     const int n = 3 * static_cast<int>(el.nodes.size());
     MatX M(n, n);
     for (Eigen::Index k = 0; k < M.size(); ++k) M.data()[k] = u(g);
@@ -97,7 +98,9 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
     EXPECT_LT((Ad - ref).cwiseAbs().maxCoeff(), 1e-13 * ref.cwiseAbs().maxCoeff()) << "level " << level;
     EXPECT_TRUE((Ad.array() == Ad.transpose().array()).all()) << "level " << level;  // bit for bit
     if (level == 1) acc_avx2 = acc;
-    if (level == 2) EXPECT_EQ(acc, acc_avx2);  // bit for bit
+    if (level == 2) {
+      EXPECT_EQ(acc, acc_avx2);  // bit for bit
+    }
   }
 }
 

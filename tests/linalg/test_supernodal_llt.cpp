@@ -311,8 +311,8 @@ long wide_vs_avx2_differ(const SpMat& A, cholmod_common& c, int& tallest, const 
 
 // The AVX-512 tiles (use_wide) compute every entry by the same chain of fused multiply-adds as
 // the AVX2 ones: the factor and the solves are the same bits, on CHOLMOD's analyses of random
-// patterns whose dense clusters give updates of 128 rows and more, row counts not multiples of 16
-// included.
+// patterns whose dense clusters give supernodes of 160 rows and more (16-row tiles with 8-row
+// masked tails), row counts not multiples of 16 included.
 TEST(SupernodalLlt, WideTilesGiveTheSameBits) {
   if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
   std::mt19937 g(24);
@@ -354,22 +354,66 @@ TEST(SupernodalLlt, WideTilesOnSmallProductsGiveTheSameBits) {
   for (int n : sizes) {
     const MatX A = random_dense_spd(n, g);
     std::vector<SupernodalLlt> sn(2);
+    MatX X[2];
+    const MatX B = MatX::Random(n, 1 + n % 5);
     for (int w = 0; w < 2; ++w) {
       sn[w].use_wide(w == 1);
       analyze_dense(sn[w], n);
       ASSERT_EQ(factorize_dense(sn[w], A), -1) << n;
+      X[w] = B;
+      sn[w].solve_in_place(X[w]);
     }
     long differ = 0;
     for (int j = 0; j < n; ++j)
       for (int i = j; i < n; ++i)
         differ += sn[0].values()[static_cast<size_t>(j) * n + i] != sn[1].values()[static_cast<size_t>(j) * n + i];
     EXPECT_EQ(differ, 0) << "dense " << n;
+    EXPECT_TRUE((X[0].array() == X[1].array()).all()) << "dense " << n;
   }
+}
+
+// A descendant wider than one depth chunk whose rows below land on scattered rows of its parent:
+// its update is computed into scratch (overwritten by the first chunk, accumulated by the second)
+// and then scattered. Natural ordering keeps the construction: columns 0 … 299 dense and coupled
+// to every tenth of the last 100 columns, which are dense among themselves (two supernodes of
+// 300 and 100 columns, the update 10 × 10 × 300 deep). The same bits as the AVX2 tiles.
+TEST(SupernodalLlt, WideTilesOnAScatteredUpdateDeeperThanAChunk) {
+  if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";
+  std::mt19937 g(27);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 400;
+  std::vector<Triplet> t;
+  auto couple = [&](int i, int j) {
+    const double v = 0.01 * u(g);
+    t.emplace_back(i, j, v);
+    t.emplace_back(j, i, v);
+  };
+  for (int j = 0; j < 300; ++j)
+    for (int i = j + 1; i < 300; ++i) couple(i, j);
+  for (int j = 0; j < 300; ++j)
+    for (int i = 305; i < n; i += 10) couple(i, j);
+  for (int j = 300; j < n; ++j)
+    for (int i = j + 1; i < n; ++i) couple(i, j);
+  for (int i = 0; i < n; ++i) t.emplace_back(i, i, 8.0);  // diagonally dominant: SPD
+  SpMat A(n, n);
+  A.setFromTriplets(t.begin(), t.end());
+  A.makeCompressed();
+  cholmod_common c;
+  cholmod_start(&c);
+  c.print = 0;
+  c.nmethods = 1;
+  c.method[0].ordering = CHOLMOD_NATURAL;
+  c.postorder = 0;
+  int tallest = 0;
+  EXPECT_EQ(wide_vs_avx2_differ(A, c, tallest, "scattered update"), 0);
+  EXPECT_EQ(tallest, 310);  // the 300-column supernode with its 10 rows below
+  cholmod_finish(&c);
 }
 
 // The wide tiles on one dense 517-column supernode: the panel updates from column 320 on are
 // 256+ deep (two depth chunks) with ≥ 128 rows below, and no row count is a multiple of 16 (the
-// AVX2 tail of every wide product runs); the same bits as the AVX2 tiles, and the right factor.
+// 8-row masked tail of every wide product runs); the same bits as the AVX2 tiles, and the right
+// factor.
 // (A review counted the kernel's calls: 400 columns had given no product deeper than 256.)
 TEST(SupernodalLlt, WideTilesOverSeveralDepthChunksGiveTheSameBits) {
   if (!SupernodalLlt::wide_available()) GTEST_SKIP() << "no AVX-512F on this processor";

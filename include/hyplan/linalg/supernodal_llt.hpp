@@ -85,16 +85,16 @@ class SupernodalLlt {
   /// Use the AVX2 kernels when available (true, the default) or Eigen's portable ones (false).
   void use_simd(bool on);
   bool uses_simd() const { return simd_; }
-  /// Whether the update products of 128 rows or more may run in AVX-512F register tiles (16 rows ×
-  /// 8 columns) instead of the AVX2 ones: the processor has AVX-512F, AVX2 and FMA. Every entry is
-  /// the same chain of fused multiply-adds in either kernel, so the factor and the solves are
-  /// identical to the bit; only the speed differs (the 512-bit units of some processors run at
-  /// half width or a lower clock).
+  /// Whether the products and the panels' row solves may run in AVX-512F registers (16-row × 8-column
+  /// tiles, 8-row masked tiles for the rest, row solves eight rows per vector) instead of the AVX2
+  /// ones: the processor has AVX-512F, AVX2 and FMA. Every entry is the same chain of fused
+  /// multiply-adds in either kernel, so the factor and the solves are identical to the bit; only
+  /// the speed differs (the 512-bit units of some processors run at half width or a lower clock).
   static bool wide_available();
   /// The default of use_wide(): wide_available() and this processor runs 512-bit FMAs at full
   /// width (cpu_wide_fma_pays(), timed once per process).
   static bool wide_pays();
-  /// Use the AVX-512 tiles for the large products (with use_simd); default wide_pays().
+  /// Use the AVX-512 kernels (with use_simd); default wide_pays().
   void use_wide(bool on);
   bool uses_wide() const { return simd_ && wide_; }
 

@@ -283,16 +283,17 @@ void solve_left(const ML& L, MX&& X, bool transposed) {
 
 #if HYPLAN_SUPERNODAL_AVX2
 // X := L⁻¹ X for a lower-triangular L (b × b) and several columns: left-looking over blocks of
-// eight rows, the products by the AVX2 tile kernel, each block's own triangle by row operations.
+// eight rows, the products by the level's tile kernel (the same bits at levels 1 and 2), each
+// block's own triangle by row operations.
 template <class ML, class MX>
-void solve_left_lower_avx2(const ML& L, MX&& X) {
+void solve_left_lower_avx2(const ML& L, MX&& X, int simd) {
   const Index b = L.rows(), n = X.cols(), ldl = L.outerStride(), ldx = X.outerStride();
   const double* l = L.data();
   double* x = X.data();
   for (Index rb = 0; rb < b; rb += 8) {
     const Index h = std::min<Index>(8, b - rb);
     // X[rb:rb+h, :] −= L[rb:rb+h, 0:rb] X[0:rb, :]   (B'(p, j) = X(p, j))
-    if (rb > 0) sub_avx2(h, n, rb, l + rb, ldl, x, 1, ldx, x + rb, ldx, false);
+    if (rb > 0) (simd >= 2 ? sub_avx512 : sub_avx2)(h, n, rb, l + rb, ldl, x, 1, ldx, x + rb, ldx, false, false);
     // the block's own triangle column by column of X (each an h-row substitution on contiguous
     // values), with the pivots' inverses formed once
     double inv[8];
@@ -364,7 +365,7 @@ void lower_solve(const ML& L, MX&& X, bool transposed, int simd) {
       const Index b = std::min(kPanel, nc - k);
 #if HYPLAN_SUPERNODAL_AVX2
       if (simd && X.cols() > 1)
-        solve_left_lower_avx2(L.block(k, k, b, b), X.middleRows(k, b));
+        solve_left_lower_avx2(L.block(k, k, b, b), X.middleRows(k, b), simd);
       else
 #endif
         solve_left(L.block(k, k, b, b), X.middleRows(k, b), false);

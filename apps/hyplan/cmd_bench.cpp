@@ -9,6 +9,7 @@
 
 #include "cli_json.hpp"
 #include "commands.hpp"
+#include "hyplan/core/cpu.hpp"
 #include "hyplan/scene/scene_build.hpp"
 #include "hyplan/scene/scene_io.hpp"
 
@@ -60,8 +61,9 @@ void add_bench(CLI::App& app) {
       "bench",
       "Time the plan's inverse frames on a scene: the insertion, then the alignment on each "
       "target from the post-insertion state (no bed search, no output files). Prints JSON: frame "
-      "time median/p90/mean, the per-phase split, constraint counts, QP iterations and how many "
-      "frames factorized the tissue.");
+      "time median/p90/mean, the per-phase split, constraint counts, QP iterations, how many "
+      "frames factorized the tissue, the factor kernels and the processor features they chose "
+      "from.");
   c->add_option("SCENE", a->scene, "scene file (YAML, docs/scene-format.md)")->required();
   c->add_option("--set", a->set, "override a scene field: path=value (repeatable)");
   c->add_option("--frames", a->frames, "stop after N frames (0: all the plan's frames)")
@@ -158,6 +160,11 @@ void add_bench(CLI::App& app) {
     };
     j["factors"] = {{"arm", factor_json(last->arm.chol)}, {"tissue", factor_json(last->tissue.chol)}};
     j["blas"] = CholmodSolver::blas();
+    // what the kernels chose from: AVX2 + FMA kernels where the processor has them, the AVX-512
+    // ones (factor tiles, rotated stiffness blocks) where its 512-bit FMAs run at full width
+    j["cpu"] = {{"avx2_fma", cpu_has_avx2_fma()},
+                {"avx512f", cpu_has_avx512f()},
+                {"wide_fma_pays", cpu_wide_fma_pays()}};
     j["constraints"] = rows.summary();
     j["contacts"] = contacts.summary();
     j["qp_iterations"] = iters.summary();

@@ -205,6 +205,13 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
     EXPECT_GT(j["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
     EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
   }
+  // the processor features the kernels chose from; the AVX-512 tiles in the factor kernel's name
+  // exactly when 512-bit FMAs pay (and only with AVX-512F)
+  ASSERT_TRUE(j["cpu"]["avx2_fma"].is_boolean() && j["cpu"]["avx512f"].is_boolean() && j["cpu"]["wide_fma_pays"].is_boolean());
+  const bool wide = j["cpu"]["wide_fma_pays"];
+  EXPECT_TRUE(!wide || j["cpu"]["avx512f"].get<bool>());
+  EXPECT_EQ(j["factors"]["tissue"]["kernel"].get<std::string>().find("avx512f") != std::string::npos,
+            wide && j["cpu"]["avx2_fma"].get<bool>());
   // into the first alignment (the insertion takes 66 frames): the factors are the target's
   ASSERT_EQ(hyplan::test::run(kCli + " bench " + kScene + " --frames 80", printed), 0);
   const auto j80 = nlohmann::json::parse(printed);

@@ -54,9 +54,9 @@ constexpr int kChunk = 40;  // blocks rotated together (an 8-node element's 36 i
 // (the SoA layout), R K Rᵀ is 54 fused multiply-adds on them, and two 4×4 transposes turn the
 // result back into each block's nine contiguous accumulator values (two vector adds and one scalar
 // per block instead of nine scalar ones). The last nb mod 4 blocks take the scalar formula.
-// (blocks from `first` on: rotate_add_avx512 hands over its last nb mod 8 blocks)
-__attribute__((target("avx2,fma"))) void rotate_add_avx2_from(const double* R, long nb, long first, const double* K,
-                                                               const int* pair, double* acc) {
+// (from block `first` on: rotate_add_avx512 hands over its last nb mod 8 blocks)
+__attribute__((target("avx2,fma"))) void rotate_add_avx2(const double* R, long nb, const double* K, const int* pair,
+                                                          double* acc, long first = 0) {
   __m256d r[9];
   for (int i = 0; i < 9; ++i) r[i] = _mm256_set1_pd(R[i]);  // R(i, j) = R[i + 3j]
   long b = first;
@@ -152,13 +152,9 @@ __attribute__((target("avx512f,avx2,fma"))) void rotate_add_avx512(const double*
     }
   }
   // the rest (nb mod 8 blocks) as rotate_add_avx2 does them: its SoA stride is still nb
-  if (b < nb) rotate_add_avx2_from(R, nb, b, K, pair, acc);
+  if (b < nb) rotate_add_avx2(R, nb, K, pair, acc, b);
 }
 #pragma GCC diagnostic pop
-
-void rotate_add_avx2(const double* R, long nb, const double* K, const int* pair, double* acc) {
-  rotate_add_avx2_from(R, nb, 0, K, pair, acc);
-}
 #endif
 
 void rotate_add_portable(const double* R, long nb, const double* K, const int* pair, double* acc) {

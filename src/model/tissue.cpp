@@ -169,8 +169,7 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
 }
 
 bool Tissue::holds_factor(const TissueWorkspace& ws, double h) const {
-  return ws.factored_for == id_ && ws.h_factored == h && ws.chol.factorized() &&
-         ws.factor_id == ws.chol.factor_id();
+  return ws.factored_for == id_ && ws.h_factored == h && ws.chol.holds_factor(ws.factor_id);
 }
 
 void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {

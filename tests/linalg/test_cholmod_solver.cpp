@@ -100,11 +100,16 @@ TEST_P(CholmodSolverKernels, FactorIdsAreNewForEveryFactorization) {
   s.inverse_gram(MatX::Ones(A.rows(), 2), G);
   EXPECT_EQ(s.factor_id(), b);
   EXPECT_TRUE(x.allFinite());
+  EXPECT_TRUE(s.holds_factor(b));
+  EXPECT_FALSE(s.holds_factor(a));
+  EXPECT_FALSE(s.holds_factor(0));
+  EXPECT_FALSE(s.holds_factor(t.factor_id()));
   SpMat bad = A;
   bad.coeffRef(0, 0) = -1.0;
   EXPECT_FALSE(s.factorize(bad).ok());
   EXPECT_FALSE(s.factorized());
   EXPECT_NE(s.factor_id(), b);
+  EXPECT_FALSE(s.holds_factor(s.factor_id()));  // the failed factorization's id: no factor
   ASSERT_TRUE(s.factorize(A).ok());
   ASSERT_TRUE(s.factorized());
   s.set_kernel(GetParam() == FactorKernel::supernodal ? FactorKernel::cholmod : FactorKernel::supernodal);

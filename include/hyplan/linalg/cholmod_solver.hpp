@@ -115,6 +115,10 @@ class CholmodSolver {
   /// While it and factorized() are unchanged, the factor is the one a caller made (Tissue::assemble
   /// keeps its factor across frames by it).
   long factor_id() const;
+  /// Whether the factor in the solver is still the one whose factor_id() was `id`: id > 0, no
+  /// factorization since, and that one succeeded: how a caller that keeps a factor across calls
+  /// (Tissue, HybridArm) knows it is still there.
+  bool holds_factor(long id) const { return id > 0 && id == factor_id() && factorized(); }
   /// Whether the factor is supernodal: always with FactorKernel::supernodal; with
   /// FactorKernel::cholmod when CHOLMOD's analysis chose its supernodal path (dense enough factors).
   bool supernodal() const;

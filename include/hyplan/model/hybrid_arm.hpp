@@ -113,7 +113,7 @@ struct ArmWorkspace {
   /// chol.factor_id() (forward_ready()).
   VecX z_b;
   long z_b_factor = 0;
-  bool forward_ready() const { return z_b_factor != 0 && z_b_factor == chol.factor_id() && chol.factorized(); }
+  bool forward_ready() const { return chol.holds_factor(z_b_factor); }
   bool analyzed = false;
   double h = 0;      ///< time step the system was assembled with
   double t_factor_ms = 0;  ///< wall time of the last numeric factorization

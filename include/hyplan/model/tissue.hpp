@@ -77,7 +77,7 @@ struct TissueWorkspace {
   /// keeps the factor but makes a new b marks it stale.
   VecX z_b;
   long z_b_factor = 0;
-  bool forward_ready() const { return z_b_factor != 0 && z_b_factor == chol.factor_id() && chol.factorized(); }
+  bool forward_ready() const { return chol.holds_factor(z_b_factor); }
   long factorizations = 0;       ///< numeric factorizations of A_p by assemble()
   /// The last assemble()'s criterion: the largest element rotation between its state and the
   /// factor it found [rad] (0 when it had none to compare with: first call, another h, the

@@ -59,6 +59,10 @@ void sub_product(MC&& C, const MA& A, const MB& B) {
 // diagonal are skipped, the others are computed in full (entries above the diagonal included,
 // which no caller reads).
 constexpr Index kDepthChunk = 256;
+// Every loop over a register tile's columns (j < NR) is unrolled by `#pragma GCC unroll`: left to
+// itself GCC 12 unrolls the depth loop's but not the store loop's, keeps the accumulator arrays on
+// the stack for it and clears them with `rep stos` (1 KiB for a 16 × 8 tile) at every call — a
+// fifth of the ×8 factorizations' time (measured: arm 1.11 → 0.82 ms, tissue 7.3 → 5.8 ms).
 
 // A tile of C (`rows` ≤ 8 rows × NR columns) −= A B' over depth kc ≤ kDepthChunk (Overwrite:
 // C = −A B', C not read). A partial tile (rows < 8) runs on zero-padded local copies of its rows
@@ -68,16 +72,19 @@ template <int NR, bool Overwrite>
 __attribute__((target("avx2,fma"))) inline void tile_sub_full(Index kc, const double* A, Index lda, const double* B,
                                                                Index bp, Index bj, double* C, Index ldc) {
   __m256d lo[NR], hi[NR];
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm256_setzero_pd();
   for (Index p = 0; p < kc; ++p) {
     const __m256d a0 = _mm256_loadu_pd(A + p * lda), a1 = _mm256_loadu_pd(A + p * lda + 4);
     const double* b = B + p * bp;
+    #pragma GCC unroll 8
     for (int j = 0; j < NR; ++j) {
       const __m256d bv = _mm256_broadcast_sd(b + j * bj);
       lo[j] = _mm256_fmadd_pd(a0, bv, lo[j]);
       hi[j] = _mm256_fmadd_pd(a1, bv, hi[j]);
     }
   }
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) {
     double* c = C + j * ldc;
     const __m256d c0 = Overwrite ? _mm256_setzero_pd() : _mm256_loadu_pd(c);
@@ -96,9 +103,11 @@ __attribute__((target("avx2,fma"))) inline void tile_sub_partial(Index rows, Ind
                                                                   const double* B, Index bp, Index bj, double* C,
                                                                   Index ldc) {
   alignas(32) double c[8 * NR];
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j)
     for (Index i = 0; i < 8; ++i) c[8 * j + i] = Overwrite || i >= rows ? 0.0 : C[i + j * ldc];
   tile_sub_full<NR, false>(kc, Ap, 8, B, bp, bj, c, 8);
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j)
     for (Index i = 0; i < rows; ++i) C[i + j * ldc] = c[8 * j + i];
 }
@@ -157,16 +166,19 @@ template <int NR>
 __attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double* A, Index lda, const double* B,
                                                           Index bp, Index bj, double* C, Index ldc, bool overwrite) {
   __m512d lo[NR], hi[NR];
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm512_setzero_pd();
   for (Index p = 0; p < kc; ++p) {
     const __m512d a0 = _mm512_loadu_pd(A + p * lda), a1 = _mm512_loadu_pd(A + p * lda + 8);
     const double* b = B + p * bp;
+    #pragma GCC unroll 8
     for (int j = 0; j < NR; ++j) {
       const __m512d bv = _mm512_set1_pd(b[j * bj]);
       lo[j] = _mm512_fmadd_pd(a0, bv, lo[j]);
       hi[j] = _mm512_fmadd_pd(a1, bv, hi[j]);
     }
   }
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) {
     double* c = C + j * ldc;
     const __m512d c0 = overwrite ? _mm512_setzero_pd() : _mm512_loadu_pd(c);
@@ -185,12 +197,15 @@ __attribute__((target("avx512f"))) inline void tile8_sub(__mmask8 mask, Index kc
                                                          const double* B, Index bp, Index bj, double* C, Index ldc,
                                                          bool overwrite) {
   __m512d acc[NR];
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) acc[j] = _mm512_setzero_pd();
   for (Index p = 0; p < kc; ++p) {
     const __m512d a = _mm512_maskz_loadu_pd(mask, A + p * lda);
     const double* b = B + p * bp;
+    #pragma GCC unroll 8
     for (int j = 0; j < NR; ++j) acc[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(b[j * bj]), acc[j]);
   }
+  #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) {
     double* c = C + j * ldc;
     const __m512d c0 = overwrite ? _mm512_setzero_pd() : _mm512_maskz_loadu_pd(mask, c);
@@ -230,6 +245,112 @@ __attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, In
       case 1: columns.template operator()<1>(j); break;
       default: break;
     }
+  }
+}
+
+// A descendant's update added straight into the rows of its target: T(rel[i], rel[j]) += C(i, j)
+// for the lower trapezoid (i ≥ j) of C = −A Aᵀ's first w columns (A: m × k, leading dimension
+// lda; k ≤ kDepthChunk). Each entry is the chain of fused multiply-adds of tile16_sub / tile8_sub
+// (one depth chunk, from zero), negated as 0 − Σ and then added to its target entry: exactly what
+// writing C to scratch (overwrite) and adding it entry by entry gives, without the scratch's round
+// trip, and eight rows at a time where the eight consecutive rows of C land on consecutive rows of
+// T (about two thirds of the scattered entries on the tissue grids).
+//
+// Half-tile of 8 rows (lanes of `mask`) of one column of C, c = 0 − Σ: added to column `t` of T
+// (t: the target column's first entry) at rows rel[0 … 7]; `contiguous`: rel[7] = rel[0] + 7.
+__attribute__((target("avx512f"))) inline void add_rows8(__mmask8 mask, __m512d c, const int* rel, bool contiguous,
+                                                        double* t) {
+  if (mask == 0) return;
+  if (contiguous) {
+    double* q = t + rel[0];
+    _mm512_mask_storeu_pd(q, mask, _mm512_add_pd(_mm512_maskz_loadu_pd(mask, q), c));
+    return;
+  }
+  alignas(64) double v[8];
+  _mm512_store_pd(v, c);
+  for (unsigned l = 0, b = mask; b != 0; ++l, b >>= 1)
+    if (b & 1u) t[rel[l]] += v[l];
+}
+
+// lanes i0 + l (l < rows) at or below the diagonal of column jc
+inline __mmask8 lower_lanes(Index i0, Index rows, Index jc) {
+  unsigned m = rows >= 8 ? 0xFFu : (1u << rows) - 1u;
+  if (jc > i0) m &= jc - i0 >= 8 ? 0u : ~((1u << (jc - i0)) - 1u);
+  return static_cast<__mmask8>(m);
+}
+
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile16_scatter(Index kc, const double* A, Index lda, const double* B,
+                                                              Index bp, Index i0, Index j0, const int* rel,
+                                                              double* T, Index ldt) {
+  __m512d lo[NR], hi[NR];
+  #pragma GCC unroll 8
+  for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm512_setzero_pd();
+  for (Index p = 0; p < kc; ++p) {
+    const __m512d a0 = _mm512_loadu_pd(A + p * lda), a1 = _mm512_loadu_pd(A + p * lda + 8);
+    const double* b = B + p * bp;
+    #pragma GCC unroll 8
+    for (int j = 0; j < NR; ++j) {
+      const __m512d bv = _mm512_set1_pd(b[j]);
+      lo[j] = _mm512_fmadd_pd(a0, bv, lo[j]);
+      hi[j] = _mm512_fmadd_pd(a1, bv, hi[j]);
+    }
+  }
+  const int* r0 = rel + i0;
+  const bool c0 = r0[7] - r0[0] == 7, c1 = r0[15] - r0[8] == 7;
+  #pragma GCC unroll 8
+  for (int j = 0; j < NR; ++j) {
+    const Index jc = j0 + j;
+    double* t = T + static_cast<Index>(rel[jc]) * ldt;
+    add_rows8(lower_lanes(i0, 8, jc), _mm512_sub_pd(_mm512_setzero_pd(), lo[j]), r0, c0, t);
+    add_rows8(lower_lanes(i0 + 8, 8, jc), _mm512_sub_pd(_mm512_setzero_pd(), hi[j]), r0 + 8, c1, t);
+  }
+}
+
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile8_scatter(Index rows, Index kc, const double* A, Index lda,
+                                                             const double* B, Index bp, Index i0, Index j0,
+                                                             const int* rel, double* T, Index ldt) {
+  const __mmask8 mask = static_cast<__mmask8>((1u << rows) - 1u);
+  __m512d acc[NR];
+  #pragma GCC unroll 8
+  for (int j = 0; j < NR; ++j) acc[j] = _mm512_setzero_pd();
+  for (Index p = 0; p < kc; ++p) {
+    const __m512d a = _mm512_maskz_loadu_pd(mask, A + p * lda);
+    const double* b = B + p * bp;
+    #pragma GCC unroll 8
+    for (int j = 0; j < NR; ++j) acc[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(b[j]), acc[j]);
+  }
+  const int* r0 = rel + i0;
+  const bool contiguous = r0[rows - 1] - r0[0] == rows - 1;
+  #pragma GCC unroll 8
+  for (int j = 0; j < NR; ++j) {
+    const Index jc = j0 + j;
+    add_rows8(lower_lanes(i0, rows, jc), _mm512_sub_pd(_mm512_setzero_pd(), acc[j]), r0, contiguous,
+              T + static_cast<Index>(rel[jc]) * ldt);
+  }
+}
+
+__attribute__((target("avx512f,avx2,fma"))) void sub_scatter_avx512(Index m, Index w, Index k, const double* A,
+                                                                     Index lda, const int* rel, double* T,
+                                                                     Index ldt) {
+  HYPLAN_ASSERT(k <= kDepthChunk);
+  auto columns = [&]<int NR>(Index j) {
+    Index i = j;  // j is a multiple of 8: the first tile holds the group's diagonal
+    for (; i + 16 <= m; i += 16) tile16_scatter<NR>(k, A + i, lda, A + j, lda, i, j, rel, T, ldt);
+    for (; i < m; i += 8) tile8_scatter<NR>(std::min<Index>(8, m - i), k, A + i, lda, A + j, lda, i, j, rel, T, ldt);
+  };
+  Index j = 0;
+  for (; j + 8 <= w; j += 8) columns.template operator()<8>(j);
+  switch (w - j) {
+    case 7: columns.template operator()<7>(j); break;
+    case 6: columns.template operator()<6>(j); break;
+    case 5: columns.template operator()<5>(j); break;
+    case 4: columns.template operator()<4>(j); break;
+    case 3: columns.template operator()<3>(j); break;
+    case 2: columns.template operator()<2>(j); break;
+    case 1: columns.template operator()<1>(j); break;
+    default: break;
   }
 }
 #endif
@@ -736,6 +857,11 @@ int SupernodalLlt::factorize(const double* values, double* x) {
         // the descendant's rows are consecutive rows of t: subtract in place (the part above the
         // diagonal of t's diagonal block is computed too and never read)
         sub_abt_lower(Lt.block(rel[0], rel[0], m, w), Ld.middleRows(p1, m), Ld.middleRows(p1, w), level());
+#if HYPLAN_SUPERNODAL_AVX2
+      } else if (level() >= 2 && ncd <= kDepthChunk) {
+        // the product's tiles added straight into t's rows (the same bits as the scratch below)
+        sub_scatter_avx512(m, w, ncd, Ld.data() + p1, nrd, rel, Lt.data(), nr);
+#endif
       } else {
         // C = −(the product) in scratch (written, not accumulated), then added to t's rows
         // (measured: copying runs of consecutive rows as vectors is slower than this scalar loop)

@@ -83,7 +83,7 @@ void add_bench(CLI::App& app) {
         std::chrono::duration<double, std::milli>(Clock::now() - t_build).count();
     const PlanSettings ps = scene::plan_settings(sc);
     std::atomic<bool> stop{false};
-    Series frame, assembly, factor, free_motion, collision, w, qp, correction, rows, contacts, iters;
+    Series frame, assembly, factor, factor_arm, factor_tissue, free_motion, collision, w, qp, correction, rows, contacts, iters;
     int n = 0;
     PlanOptions opt;
     opt.interrupt = &stop;
@@ -91,6 +91,8 @@ void add_bench(CLI::App& app) {
                        const FrameReport& f) {
       assembly.add(f.t_assembly_ms - f.t_factor_ms);
       factor.add(f.t_factor_ms);
+      factor_arm.add(f.t_factor_arm_ms);
+      factor_tissue.add(f.t_factor_tissue_ms);
       free_motion.add(f.t_free_ms);
       collision.add(f.t_collision_ms);
       w.add(f.t_w_ms);
@@ -145,6 +147,8 @@ void add_bench(CLI::App& app) {
     j["tangent_refresh_angle"] = m->tissue->params().tangent_refresh_angle;
     j["split_median_ms"] = {{"assembly", assembly.quantile(0.5)},
                             {"factorization", factor.quantile(0.5)},
+                            {"factorization_arm", factor_arm.quantile(0.5)},
+                            {"factorization_tissue", factor_tissue.quantile(0.5)},
                             {"free_motion", free_motion.quantile(0.5)},
                             {"collision", collision.quantile(0.5)},
                             {"rows_and_W", w.quantile(0.5)},

@@ -350,7 +350,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   if (rep.status.ok()) rep.status = tissue.assemble(s.tissue, h, ws.tissue);
   rep.tissue_factorized = ws.tissue.factorizations != tissue_factorizations;
   rep.t_assembly_ms = ms_since(t0);
-  rep.t_factor_ms = ws.arm.t_factor_ms + ws.tissue.t_factor_ms;
+  rep.t_factor_arm_ms = ws.arm.t_factor_ms;
+  rep.t_factor_tissue_ms = rep.tissue_factorized ? ws.tissue.t_factor_ms : 0.0;
+  rep.t_factor_ms = rep.t_factor_arm_ms + rep.t_factor_tissue_ms;
   if (!rep.status.ok()) return rep;
   t0 = Clock::now();
   // the free motion A⁻¹ b in halves: z = L⁻¹ P b now (done by the assembly when it factorized:

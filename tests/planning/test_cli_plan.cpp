@@ -199,6 +199,13 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
     parts += v.get<double>();
   }
   EXPECT_GT(parts, 0.0);
+  // the factorization's two sides: the arm factorizes every frame; a frame that kept the tissue's
+  // factor (all of the untouched insertion's) adds no tissue time
+  EXPECT_GT(j["split_median_ms"]["factorization_arm"].get<double>(), 0.0);
+  ASSERT_TRUE(j["split_median_ms"]["factorization_tissue"].is_number());
+  if (j["tissue_factorizations"].get<long>() == 0) {
+    EXPECT_EQ(j["split_median_ms"]["factorization_tissue"].get<double>(), 0.0);
+  }
   EXPECT_EQ(j["tissue_factorizations"].get<long>() + j["tissue_assemblies_skipped"].get<long>(), 12)
       << "each frame assembles the tissue once: factorized or returned at once";
   for (const char* side : {"arm", "tissue"}) {

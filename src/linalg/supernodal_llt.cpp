@@ -511,13 +511,17 @@ template <int Wt>
 __attribute__((target("avx2,fma"))) inline void solve_rows_lt(double* x, Index lda, Index m0, Index m, const double* c,
                                                                const double* inv) {
   double l[Wt][Wt];
+  #pragma GCC unroll 8
   for (int j = 0; j < Wt; ++j)
+    #pragma GCC unroll 8
     for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
   Index i = m0;
   for (; i + 4 <= m; i += 4) {
     __m256d y[Wt];
+    #pragma GCC unroll 8
     for (int j = 0; j < Wt; ++j) {
       __m256d t = _mm256_loadu_pd(x + j * lda + i);
+      #pragma GCC unroll 8
       for (int j2 = 0; j2 < j; ++j2) t = _mm256_fnmadd_pd(_mm256_set1_pd(l[j][j2]), y[j2], t);
       y[j] = _mm256_mul_pd(t, _mm256_set1_pd(inv[j]));
       _mm256_storeu_pd(x + j * lda + i, y[j]);
@@ -525,8 +529,10 @@ __attribute__((target("avx2,fma"))) inline void solve_rows_lt(double* x, Index l
   }
   for (; i < m; ++i) {
     double y[Wt];
+    #pragma GCC unroll 8
     for (int j = 0; j < Wt; ++j) {
       double t = x[j * lda + i];
+      #pragma GCC unroll 8
       for (int j2 = 0; j2 < j; ++j2) t = std::fma(-l[j][j2], y[j2], t);
       y[j] = t * inv[j];
       x[j * lda + i] = y[j];
@@ -540,13 +546,17 @@ template <int Wt>
 __attribute__((target("avx512f,avx2,fma"))) inline void solve_rows_lt_wide(double* x, Index lda, Index m0, Index m,
                                                                              const double* c, const double* inv) {
   double l[Wt][Wt];
+  #pragma GCC unroll 8
   for (int j = 0; j < Wt; ++j)
+    #pragma GCC unroll 8
     for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
   Index i = m0;
   for (; i + 8 <= m; i += 8) {
     __m512d y[Wt];
+    #pragma GCC unroll 8
     for (int j = 0; j < Wt; ++j) {
       __m512d t = _mm512_loadu_pd(x + j * lda + i);
+      #pragma GCC unroll 8
       for (int j2 = 0; j2 < j; ++j2) t = _mm512_fnmadd_pd(_mm512_set1_pd(l[j][j2]), y[j2], t);
       y[j] = _mm512_mul_pd(t, _mm512_set1_pd(inv[j]));
       _mm512_storeu_pd(x + j * lda + i, y[j]);

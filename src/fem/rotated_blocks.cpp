@@ -1,6 +1,7 @@
 #include "hyplan/fem/rotated_blocks.hpp"
 
 #include <algorithm>
+#include <cstring>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -243,7 +244,22 @@ int RotatedBlockAssembler::add_element(ConstRef<MatX> K, const std::vector<int>&
         }
       pairs[static_cast<size_t>(b)] = 9 * pr;
     }
-  K_.insert(K_.end(), Kb.begin(), Kb.end());
+  // an oriented block set stored already (equal bit for bit) is shared, not stored again
+  std::uint64_t hash = 1469598103934665603ULL;  // FNV-1a over the set's bytes
+  const auto* bytes = reinterpret_cast<const unsigned char*>(Kb.data());
+  for (size_t k = 0; k < Kb.size() * sizeof(double); ++k) hash = (hash ^ bytes[k]) * 1099511628211ULL;
+  long k_offset = -1;
+  const auto [first, last] = k_sets_.equal_range(hash);
+  for (auto it = first; it != last && k_offset < 0; ++it)
+    if (static_cast<size_t>(it->second) + Kb.size() <= K_.size() &&
+        std::memcmp(K_.data() + it->second, Kb.data(), Kb.size() * sizeof(double)) == 0)
+      k_offset = it->second;
+  if (k_offset < 0) {
+    k_offset = static_cast<long>(K_.size());
+    K_.insert(K_.end(), Kb.begin(), Kb.end());
+    k_sets_.emplace(hash, k_offset);
+  }
+  k_offset_.push_back(k_offset);
   pair_.insert(pair_.end(), pairs.begin(), pairs.end());
   offset_.push_back(offset_.back() + nb);
   return elements() - 1;
@@ -254,7 +270,7 @@ void RotatedBlockAssembler::clear(std::vector<double>& acc) const { acc.assign(a
 void RotatedBlockAssembler::add(int e, const Mat3& R, double* acc) const {
   HYPLAN_ASSERT(e >= 0 && e < elements());
   const long nb = offset_[e + 1] - offset_[e];
-  const double* K = K_.data() + 9 * offset_[e];
+  const double* K = K_.data() + k_offset_[static_cast<size_t>(e)];
   const int* pair = pair_.data() + offset_[e];
 #if defined(__x86_64__)
   if (simd_ && wide_) return rotate_add_avx512(R.data(), nb, K, pair, acc);

@@ -58,16 +58,8 @@ SpMat element_pattern(int nodes, const std::vector<Element>& els) {
   P.makeCompressed();
   return P;
 }
-}  // namespace
-
-TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
-  std::mt19937 g(31);
-  const int nodes = 40;
-  const std::vector<Element> els = random_elements(nodes, 25, g);
-  const SpMat pattern = element_pattern(nodes, els);
-  std::vector<Mat3> R;
-  for (size_t e = 0; e < els.size(); ++e) R.push_back(random_rotation(g));
-  // reference: the full rotated element matrices added densely
+// Σ_e P_eᵀ (I ⊗ R_e) K_e (I ⊗ R_e)ᵀ P_e, dense
+MatX dense_rotated_sum(int nodes, const std::vector<Element>& els, const std::vector<Mat3>& R) {
   MatX ref = MatX::Zero(3 * nodes, 3 * nodes);
   for (size_t e = 0; e < els.size(); ++e) {
     const int gsz = static_cast<int>(els[e].nodes.size());
@@ -78,6 +70,19 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
       for (int b = 0; b < gsz; ++b)
         ref.block<3, 3>(3 * els[e].nodes[a], 3 * els[e].nodes[b]) += Ke.block<3, 3>(3 * a, 3 * b);
   }
+  return ref;
+}
+}  // namespace
+
+TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
+  std::mt19937 g(31);
+  const int nodes = 40;
+  const std::vector<Element> els = random_elements(nodes, 25, g);
+  const SpMat pattern = element_pattern(nodes, els);
+  std::vector<Mat3> R;
+  for (size_t e = 0; e < els.size(); ++e) R.push_back(random_rotation(g));
+  // reference: the full rotated element matrices added densely
+  const MatX ref = dense_rotated_sum(nodes, els, R);
   // the portable loop, the AVX2 kernel, the AVX-512 one (the same operations per block as AVX2:
   // the same bits; the element sizes give block counts of every residue mod 4 and several mod 8)
   std::vector<double> acc_avx2;
@@ -101,6 +106,46 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
     if (level == 2) {
       EXPECT_EQ(acc, acc_avx2);  // bit for bit
     }
+  }
+}
+
+// Elements whose oriented blocks are equal bit for bit share one stored set: a row of 8-node cells
+// with one stiffness (as on a regular grid) stores it once per orientation of their node numbers,
+// and each element still gets its own rotation. Against the dense sum, at every kernel level.
+TEST(RotatedBlockAssembler, SharesEqualRestBlocksAndStillRotatesEachElement) {
+  std::mt19937 g(33);
+  const int cells = 12, nodes = 4 * (cells + 1);
+  MatX M = MatX::Random(24, 24);
+  const MatX K = M + M.transpose();
+  std::vector<Element> els;
+  for (int c = 0; c < cells; ++c) {
+    // the cell between node layers c and c + 1 (4 nodes each); the odd cells list their nodes in
+    // another order relative to the numbering, so their oriented blocks differ from the even ones'
+    std::vector<int> n;
+    for (int a = 0; a < 4; ++a) n.push_back(4 * c + a);
+    for (int a = 0; a < 4; ++a) n.push_back(4 * (c + 1) + a);
+    if (c % 2) std::reverse(n.begin(), n.end());
+    els.push_back({n, K});
+  }
+  std::vector<Element> one_more = random_elements(nodes, 1, g);  // a 1-node element: its own set
+  els.push_back(one_more[0]);
+  const SpMat pattern = element_pattern(nodes, els);
+  std::vector<Mat3> R;
+  for (size_t e = 0; e < els.size(); ++e) R.push_back(random_rotation(g));
+  const MatX ref = dense_rotated_sum(nodes, els, R);
+  for (int level : {0, 1, 2}) {
+    if (level >= 1 && !cpu_has_avx2_fma()) continue;
+    if (level == 2 && !cpu_has_avx512f()) continue;
+    RotatedBlockAssembler asmb(pattern);
+    asmb.use_simd(level >= 1);
+    asmb.use_wide(level == 2);
+    for (const Element& el : els) asmb.add_element(el.K, el.nodes);
+    EXPECT_EQ(asmb.stored_blocks(), 2 * 36 + 1) << "two orientations of the cell, and the 1-node element";
+    std::vector<double> acc(asmb.accumulator_size(), 0.0);
+    for (int e = 0; e < asmb.elements(); ++e) asmb.add(e, R[static_cast<size_t>(e)], acc.data());
+    SpMat A = pattern;
+    asmb.write(acc.data(), A.valuePtr());
+    EXPECT_LT((MatX(A) - ref).cwiseAbs().maxCoeff(), 1e-13 * ref.cwiseAbs().maxCoeff()) << "level " << level;
   }
 }
 

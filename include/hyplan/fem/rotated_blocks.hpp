@@ -13,8 +13,13 @@
 /// write() turns it into the pattern's values in one pass, upper triangle mirrored from the lower
 /// one (so the matrix is exactly symmetric). Against rotating the full 3g × 3g matrix and adding
 /// it entry by entry into the sparse values this halves the arithmetic and replaces nine
-/// scattered writes per block by one contiguous 3×3 add. No allocation after construction.
+/// scattered writes per block by one contiguous 3×3 add. Elements whose oriented blocks are equal
+/// bit for bit (the cells of a regular grid, the rings of an extruded cylinder) share one stored
+/// copy, so the per-frame stream of rest blocks is that of the distinct ones. No allocation after
+/// construction.
 
+#include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "hyplan/core/types.hpp"
@@ -46,6 +51,9 @@ class RotatedBlockAssembler {
   const std::vector<int>& value_sources() const { return src_; }
 
   int elements() const { return static_cast<int>(offset_.size()) - 1; }
+  /// Blocks stored for the elements' rest stiffnesses: each distinct (bit for bit) oriented block
+  /// set once. At most the total block count, Σ_e g_e(g_e+1)/2.
+  long stored_blocks() const { return static_cast<long>(K_.size() / 9); }
   /// Use the AVX2 kernel when the processor has one (default true); false: the portable loop.
   void use_simd(bool on);
   /// With use_simd, eight blocks per step in 512-bit vectors where the processor has AVX-512F
@@ -61,7 +69,9 @@ class RotatedBlockAssembler {
   std::vector<int> outer_, inner_;   // the pattern
   std::vector<int> pair_outer_, pair_inner_;  // lower node pairs (rn ≥ cn), CSC by node: their index
   std::vector<long> offset_{0};      // element e's blocks: [offset_[e], offset_[e+1])
-  std::vector<double> K_;            // 9 entries per block, entry-major within an element
+  std::vector<double> K_;            // 9 entries per block, entry-major within an element's set
+  std::vector<long> k_offset_;       // element e's rest blocks: K_ from k_offset_[e] (shared sets)
+  std::unordered_multimap<std::uint64_t, long> k_sets_;  // hash of a stored set → its k_offset
   std::vector<int> pair_;            // accumulator offset (9 · pair index) of each block
   std::vector<int> src_;             // per pattern entry: accumulator index of its value
   bool simd_ = false;

@@ -18,7 +18,9 @@
 ///
 /// The algorithm is the left-looking supernodal one (Ng & Peyton 1993; CHOLMOD's
 /// super_numeric): for each supernode in order, gather the entries of S, subtract the updates of
-/// every descendant supernode whose rows reach it (one dense product each), factor the diagonal
+/// every descendant supernode whose rows reach it (one dense product each: in place where its
+/// rows are consecutive rows of the target, otherwise through the scratch block, or on the
+/// AVX-512 level tile by tile straight into the target's rows), factor the diagonal
 /// block (dense Cholesky) and solve for the block below it.
 
 #include <memory>

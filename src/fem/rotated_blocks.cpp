@@ -251,13 +251,13 @@ int RotatedBlockAssembler::add_element(ConstRef<MatX> K, const std::vector<int>&
   long k_offset = -1;
   const auto [first, last] = k_sets_.equal_range(hash);
   for (auto it = first; it != last && k_offset < 0; ++it)
-    if (static_cast<size_t>(it->second) + Kb.size() <= K_.size() &&
-        std::memcmp(K_.data() + it->second, Kb.data(), Kb.size() * sizeof(double)) == 0)
-      k_offset = it->second;
+    if (it->second.blocks == nb &&
+        std::memcmp(K_.data() + it->second.offset, Kb.data(), Kb.size() * sizeof(double)) == 0)
+      k_offset = it->second.offset;
   if (k_offset < 0) {
     k_offset = static_cast<long>(K_.size());
     K_.insert(K_.end(), Kb.begin(), Kb.end());
-    k_sets_.emplace(hash, k_offset);
+    k_sets_.emplace(hash, StoredSet{k_offset, nb});
   }
   k_offset_.push_back(k_offset);
   pair_.insert(pair_.end(), pairs.begin(), pairs.end());

@@ -257,7 +257,8 @@ __attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, In
 // T (about two thirds of the scattered entries on the tissue grids).
 //
 // Half-tile of 8 rows (lanes of `mask`) of one column of C, c = 0 − Σ: added to column `t` of T
-// (t: the target column's first entry) at rows rel[0 … 7]; `contiguous`: rel[7] = rel[0] + 7.
+// (t: the target column's first entry) at rows rel[0 … 7]; `contiguous`: the tile's rows land on
+// consecutive rows (rel[r − 1] = rel[0] + r − 1 for its r ≤ 8 rows).
 __attribute__((target("avx512f"))) inline void add_rows8(__mmask8 mask, __m512d c, const int* rel, bool contiguous,
                                                         double* t) {
   if (mask == 0) return;
@@ -874,7 +875,8 @@ int SupernodalLlt::factorize(const double* values, double* x) {
 #endif
       } else {
         // C = −(the product) in scratch (written, not accumulated), then added to t's rows
-        // (measured: copying runs of consecutive rows as vectors is slower than this scalar loop)
+        // (at level 1, measured: copying runs of consecutive rows as vectors is slower than this
+        // scalar loop; level 2 adds its tiles straight into the rows, above)
         Block C(work_.data(), m, w);
         sub_abt_lower(C, Ld.middleRows(p1, m), Ld.middleRows(p1, w), level(), true);
         for (int j = 0; j < w; ++j)

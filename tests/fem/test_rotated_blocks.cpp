@@ -146,6 +146,17 @@ TEST(RotatedBlockAssembler, SharesEqualRestBlocksAndStillRotatesEachElement) {
     SpMat A = pattern;
     asmb.write(acc.data(), A.valuePtr());
     EXPECT_LT((MatX(A) - ref).cwiseAbs().maxCoeff(), 1e-13 * ref.cwiseAbs().maxCoeff()) << "level " << level;
+    // the same bits as without sharing: each element from an assembler of its own (one stored set
+    // each, the same pattern, hence the same accumulator layout), added in the same order
+    std::vector<double> unshared(asmb.accumulator_size(), 0.0);
+    for (size_t e = 0; e < els.size(); ++e) {
+      RotatedBlockAssembler alone(pattern);
+      alone.use_simd(level >= 1);
+      alone.use_wide(level == 2);
+      alone.add_element(els[e].K, els[e].nodes);
+      alone.add(0, R[e], unshared.data());
+    }
+    EXPECT_EQ(acc, unshared) << "level " << level;
   }
 }
 

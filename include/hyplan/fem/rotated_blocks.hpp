@@ -71,7 +71,10 @@ class RotatedBlockAssembler {
   std::vector<long> offset_{0};      // element e's blocks: [offset_[e], offset_[e+1])
   std::vector<double> K_;            // 9 entries per block, entry-major within an element's set
   std::vector<long> k_offset_;       // element e's rest blocks: K_ from k_offset_[e] (shared sets)
-  std::unordered_multimap<std::uint64_t, long> k_sets_;  // hash of a stored set → its k_offset
+  struct StoredSet {
+    long offset, blocks;  // where in K_, and of how many blocks (only equal sizes are compared)
+  };
+  std::unordered_multimap<std::uint64_t, StoredSet> k_sets_;  // hash of a stored set → the set
   std::vector<int> pair_;            // accumulator offset (9 · pair index) of each block
   std::vector<int> src_;             // per pattern entry: accumulator index of its value
   bool simd_ = false;

@@ -124,7 +124,7 @@ struct FrameReport {
   /// z = L⁻¹Pb only and t_correction_ms the back substitutions (with the integration).
   double t_assembly_ms = 0, t_factor_ms = 0, t_free_ms = 0, t_collision_ms = 0, t_w_ms = 0,
          t_solve_ms = 0, t_correction_ms = 0;
-  double t_factor_arm_ms = 0, t_factor_tissue_ms = 0;  ///< t_factor_ms's two parts (0: factor kept)
+  double t_factor_arm_ms = 0, t_factor_tissue_ms = 0;  ///< t_factor_ms's two parts (the tissue's 0 when it kept its factor)
 };
 
 struct FrameWorkspace {

@@ -160,6 +160,7 @@ void add_bench(CLI::App& app) {
                             {"rows", c.rows()},
                             {"nnz_L", c.factor_nonzeros()},
                             {"supernodal", c.supernodal()},
+                            {"ordering", c.ordering()},
                             {"constraint_rows_last", c.eliminates_last()}};
     };
     j["factors"] = {{"arm", factor_json(last->arm.chol)}, {"tissue", factor_json(last->tissue.chol)}};

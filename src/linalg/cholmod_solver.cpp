@@ -65,6 +65,20 @@ void gram(const M& Y, Ref<MatX> G) {
     for (Eigen::Index i = j; i < nc; ++i) G(i, j) = G(j, i) = Y.col(i).dot(Y.col(j));
 }
 
+// the name of a fill-reducing ordering CHOLMOD chose (cholmod_factor::ordering)
+const char* ordering_name(int ordering) {
+  switch (ordering) {
+    case CHOLMOD_NATURAL: return "natural";
+    case CHOLMOD_GIVEN: return "given";
+    case CHOLMOD_AMD: return "amd";
+    case CHOLMOD_METIS: return "metis";
+    case CHOLMOD_NESDIS: return "nested dissection";
+    case CHOLMOD_COLAMD: return "colamd";
+    case CHOLMOD_POSTORDERED: return "postordered";
+    default: return "unknown";
+  }
+}
+
 // factor ids: one counter for every solver in the process, so an id never recurs
 long next_factor_id() {
   static std::atomic<long> last{0};
@@ -103,6 +117,7 @@ struct CholmodSolver::Impl {
   int s_stype = 0;
   std::vector<int> last;  // rows to eliminate last (CAMD constraint set 1)
   bool last_applied = false;
+  std::string ordering;  // of the last analysis (ordering())
   static constexpr double kLastFlopRatio = 1.05;
   MatX Bp, Bp1;  // permuted right-hand sides (blocks, single columns)
   // FactorKernel::supernodal: the numeric factor is sn's (L then holds CHOLMOD's symbolic
@@ -158,6 +173,7 @@ struct CholmodSolver::Impl {
     perm.clear();
     pinv.clear();
     last_applied = false;
+    ordering.clear();
   }
   void free_workspaces() {
     for (cholmod_dense** d : {&X, &Y, &E, &X1, &Y1, &E1})
@@ -394,7 +410,29 @@ void CholmodSolver::analyze(const SpMat& A) {
     HYPLAN_DEMAND(ok);
     cholmod_factor* Lc = m.analyze_ordered(&s, CHOLMOD_GIVEN, user_perm.data(), m.common.supernodal);
     HYPLAN_DEMAND(Lc != nullptr);
-    if (m.common.fl <= Impl::kLastFlopRatio * fl_free) {
+    double fl_last = m.common.fl;
+    m.ordering = "camd, rows last";
+    // The other rows-last candidate: the matrix's own order with the rows to eliminate last moved
+    // to the end. A mesh numbered along its length (the cylinder, ring after ring) is then a band,
+    // which the minimum-degree orderings do not find: the ×8 arm's factorization costs 18.0 Mflop
+    // so against CAMD's 26.2 (docs/performance.md). The cheaper of the two is the candidate.
+    std::vector<int> own;
+    own.reserve(static_cast<size_t>(m.n));
+    for (int r = 0; r < m.n; ++r)
+      if (!cmember[r]) own.push_back(r);
+    for (int r = 0; r < m.n; ++r)
+      if (cmember[r]) own.push_back(r);
+    cholmod_factor* Ln = m.analyze_ordered(&s, CHOLMOD_GIVEN, own.data(), m.common.supernodal);
+    HYPLAN_DEMAND(Ln != nullptr);
+    if (m.common.fl < fl_last) {
+      cholmod_free_factor(&Lc, &m.common);
+      Lc = Ln;
+      fl_last = m.common.fl;
+      m.ordering = "own order, rows last";
+    } else {
+      cholmod_free_factor(&Ln, &m.common);
+    }
+    if (fl_last <= Impl::kLastFlopRatio * fl_free) {
       cholmod_free_factor(&L0, &m.common);
       L0 = Lc;
       m.last_applied = true;
@@ -402,6 +440,7 @@ void CholmodSolver::analyze(const SpMat& A) {
       cholmod_free_factor(&Lc, &m.common);
     }
   }
+  if (!m.last_applied) m.ordering = ordering_name(L0->ordering);
   HYPLAN_DEMAND(L0 != nullptr);
   const bool super = m.own() || L0->is_super;
   m.perm.assign(static_cast<const int*>(L0->Perm), static_cast<const int*>(L0->Perm) + m.n);
@@ -452,6 +491,7 @@ bool CholmodSolver::copy_analysis(const CholmodSolver& other) {
   // everything analyze() sets (the rest is scratch that grows on use)
   m.n = o.n;
   m.last_applied = o.last_applied;
+  m.ordering = o.ordering;
   m.perm = o.perm;
   m.pinv = o.pinv;
   m.s_stype = o.s_stype;
@@ -784,6 +824,7 @@ bool CholmodSolver::analyzed() const { return impl_->L != nullptr; }
 const std::vector<int>& CholmodSolver::permutation() const { return impl_->perm; }
 const std::string& CholmodSolver::blas() { return blas_in_use(); }
 bool CholmodSolver::eliminates_last() const { return impl_->last_applied; }
+const std::string& CholmodSolver::ordering() const { return impl_->ordering; }
 bool CholmodSolver::supernodal() const { return impl_->L && impl_->L->is_super; }
 bool CholmodSolver::factorized() const { return impl_->factorized; }
 long CholmodSolver::factor_id() const { return impl_->factor_id; }

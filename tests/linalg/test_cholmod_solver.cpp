@@ -4,10 +4,12 @@
 #include <algorithm>
 #include <array>
 #include <limits>
+#include <numeric>
 #include <random>
 #include <thread>
 
 #include "hyplan/core/check.hpp"
+#include "hyplan/fem/hex_mesh.hpp"
 #include "hyplan/linalg/cholmod_solver.hpp"
 #include "test_util.hpp"
 
@@ -421,6 +423,79 @@ TEST_P(CholmodSolverKernels, EliminateLastIsDroppedWhenItCostsTooMuchFill) {
   EXPECT_FALSE(s.eliminates_last());
   const VecX b = VecX::Random(A.rows());
   EXPECT_LT((s.solve(b) - MatX(A).llt().solve(b)).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+// A rod of hexahedra (three coordinates a node) numbered layer after layer, as the soft part's
+// cylinder is ring after ring, with a few "rigid" rows coupled to its end layers (the joints and
+// the probe twist) to be eliminated last: the rod's own order with those rows moved to the end is
+// a band, and it is the ordering kept. With the rod's nodes numbered at random the own order is no
+// band and is not kept; that factor (minimum degree, constrained or not) is the larger one. Either
+// way the factor solves A x = b (dense LLT reference).
+TEST_P(CholmodSolverKernels, EliminateLastKeepsABandedOwnOrderWhenItIsCheaper) {
+  std::mt19937 g(16);
+  const int layers = 30, per_layer = 16, rigid = 4;  // a 3 × 3-cell section: 16 nodes a layer
+  const HexMesh rod = make_box_mesh(Vec3(0, 0, 0), Vec3(0.03, 0.03, 0.3), 3, 3, layers);
+  ASSERT_EQ(rod.num_nodes(), per_layer * (layers + 1));
+  const int nodes = rod.num_nodes(), n = 3 * nodes + rigid;  // three coordinates a node
+  auto assemble = [&](const std::vector<int>& number) {  // number[node]: its place (rows 3·place + c)
+    std::vector<Triplet> t;
+    // per element (8 I − 1 1ᵀ) ⊗ (0.8 I + 0.2 1 1ᵀ): positive semi-definite, coordinates coupled
+    for (int e = 0; e < rod.num_hexes(); ++e)
+      for (int a = 0; a < 8; ++a)
+        for (int b = 0; b < 8; ++b)
+          for (int c = 0; c < 3; ++c)
+            for (int d = 0; d < 3; ++d)
+              t.emplace_back(3 * number[rod.hexes(e, a)] + c, 3 * number[rod.hexes(e, b)] + d,
+                             ((a == b ? 8.0 : 0.0) - 1.0) * ((c == d ? 0.8 : 0.0) + 0.2));
+    for (int r = 0; r < rigid; ++r) {
+      const int row = 3 * nodes + r;
+      t.emplace_back(row, row, 40.0);
+      const int first = r < rigid / 2 ? 0 : nodes - per_layer;  // the first or the last layer
+      for (int k = 0; k < per_layer; ++k)
+        for (int c = 0; c < 3; ++c) {
+          t.emplace_back(row, 3 * number[first + k] + c, -0.5);
+          t.emplace_back(3 * number[first + k] + c, row, -0.5);
+        }
+    }
+    for (int r = 0; r < n; ++r) t.emplace_back(r, r, 1.0 + 0.1 * std::uniform_real_distribution<double>(0, 1)(g));
+    SpMat A(n, n);
+    A.setFromTriplets(t.begin(), t.end());
+    A.makeCompressed();
+    return A;
+  };
+  std::vector<int> layered(nodes), scrambled(nodes);
+  std::iota(layered.begin(), layered.end(), 0);
+  scrambled = layered;
+  std::shuffle(scrambled.begin(), scrambled.end(), g);
+  std::vector<int> last;
+  for (int r = 0; r < rigid; ++r) last.push_back(3 * nodes + r);
+  long nnz[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    const SpMat A = assemble(k == 0 ? layered : scrambled);
+    CholmodSolver s = make();
+    s.set_eliminate_last(last);
+    ASSERT_TRUE(s.compute(A).ok());
+    nnz[k] = s.factor_nonzeros();
+    if (k == 0) {
+      EXPECT_TRUE(s.eliminates_last());
+      EXPECT_EQ(s.ordering(), "own order, rows last");
+      std::vector<int> tail(s.permutation().end() - rigid, s.permutation().end());
+      std::sort(tail.begin(), tail.end());
+      EXPECT_EQ(tail, last);
+    } else {
+      EXPECT_NE(s.ordering(), "own order, rows last") << "a random numbering is no band";
+    }
+    const VecX b = VecX::Random(n);
+    const Eigen::LLT<MatX> llt{MatX(A)};
+    EXPECT_LT((s.solve(b) - llt.solve(b)).cwiseAbs().maxCoeff(), 1e-10 * llt.solve(b).cwiseAbs().maxCoeff());
+  }
+  // the same matrix up to the numbering: the band's factor is the smaller one
+  EXPECT_LT(nnz[0], nnz[1]) << "band " << nnz[0] << ", minimum degree " << nnz[1];
+  // without rows to put last, the ordering is CHOLMOD's own choice
+  CholmodSolver free_order = make();
+  ASSERT_TRUE(free_order.compute(assemble(layered)).ok());
+  EXPECT_FALSE(free_order.eliminates_last());
+  EXPECT_TRUE(free_order.ordering() == "amd" || free_order.ordering() == "nested dissection") << free_order.ordering();
 }
 
 // A non-positive pivot is reported on A's own row/column (not the factor's elimination step), also

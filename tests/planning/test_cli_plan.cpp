@@ -211,6 +211,7 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
   for (const char* side : {"arm", "tissue"}) {
     EXPECT_GT(j["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
     EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
+    EXPECT_FALSE(j["factors"][side]["ordering"].get<std::string>().empty()) << side;
   }
   // the processor features the kernels chose from; the AVX-512 tiles in the factor kernel's name
   // exactly when 512-bit FMAs pay (and only with AVX-512F)

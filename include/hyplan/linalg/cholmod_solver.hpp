@@ -48,7 +48,9 @@ class CholmodSolver {
   /// it copied (otherwise this solver is left as it was). Drops this solver's factor.
   bool copy_analysis(const CholmodSolver& other);
   /// Rows (and columns) to eliminate last, for the analyses that follow (empty: none). The
-  /// ordering is then CHOLMOD's constrained AMD (CAMD) with these rows in the last set. Useful
+  /// ordering is then the cheaper (in factorization flops) of CHOLMOD's constrained AMD (CAMD)
+  /// with these rows in the last set and the matrix's own order with these rows moved to the end
+  /// (a band for meshes numbered along their length). Useful
   /// when inverse_gram's right-hand sides live on a fixed set of rows: forward substitution from
   /// those rows then only reaches the factor's trailing block. A preference: the analysis keeps
   /// CHOLMOD's unconstrained ordering when the constrained one would cost more than 5 % extra
@@ -68,6 +70,10 @@ class CholmodSolver {
   static const std::string& blas();
   /// Whether the last analysis applied set_eliminate_last()'s constraint.
   bool eliminates_last() const;
+  /// The last analysis's fill-reducing ordering: "camd, rows last" or "own order, rows last"
+  /// (set_eliminate_last() applied), else CHOLMOD's choice ("amd", "nested dissection", …);
+  /// empty before any analysis.
+  const std::string& ordering() const;
   /// Numeric factorization A = L L^T with the pattern given to analyze() (invalid_input
   /// otherwise). Only A's lower triangle is read, as by analyze(): the matrix factorized is the
   /// symmetric one it defines, whatever the upper triangle holds. Returns not_finite, naming the

@@ -162,10 +162,13 @@ __attribute__((target("avx2,fma"))) void sub_avx2(Index m, Index n, Index k, con
 // chunks as in sub_avx2 (C −= Σ_p a_ip b_pj, summed from p = 0 in each chunk of kDepthChunk), so
 // the two kernels give identical bits; the tiling only changes which entries are computed
 // together. The last m mod 16 rows are tile8_sub's (below).
+//
+// The tile's products, lo[j] / hi[j] = Σ_p a_ip b_pj for its rows 0–7 / 8–15 (from zero, p in order),
+// shared with tile16_scatter; inlined, so that the accumulators stay in registers.
 template <int NR>
-__attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double* A, Index lda, const double* B,
-                                                          Index bp, Index bj, double* C, Index ldc, bool overwrite) {
-  __m512d lo[NR], hi[NR];
+__attribute__((target("avx512f"), always_inline)) inline void tile16_products(Index kc, const double* A, Index lda,
+                                                                              const double* B, Index bp, Index bj,
+                                                                              __m512d (&lo)[NR], __m512d (&hi)[NR]) {
   #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm512_setzero_pd();
   for (Index p = 0; p < kc; ++p) {
@@ -178,6 +181,13 @@ __attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double
       hi[j] = _mm512_fmadd_pd(a1, bv, hi[j]);
     }
   }
+}
+
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double* A, Index lda, const double* B,
+                                                          Index bp, Index bj, double* C, Index ldc, bool overwrite) {
+  __m512d lo[NR], hi[NR];
+  tile16_products<NR>(kc, A, lda, B, bp, bj, lo, hi);
   #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) {
     double* c = C + j * ldc;
@@ -192,11 +202,13 @@ __attribute__((target("avx512f"))) inline void tile16_sub(Index kc, const double
 // the rows past the 16-row tiles, and products of fewer than 16 rows. Masked-off lanes are
 // neither loaded nor stored (AVX-512 masked loads do not fault on them), so no access leaves the
 // rows the tile owns; each entry is the chain of fused multiply-adds of tile16_sub.
+//
+// The tile's products acc[j] = Σ_p a_ip b_pj on the rows of `mask` (from zero, p in order), shared
+// with tile8_scatter; inlined, so that the accumulators stay in registers.
 template <int NR>
-__attribute__((target("avx512f"))) inline void tile8_sub(__mmask8 mask, Index kc, const double* A, Index lda,
-                                                         const double* B, Index bp, Index bj, double* C, Index ldc,
-                                                         bool overwrite) {
-  __m512d acc[NR];
+__attribute__((target("avx512f"), always_inline)) inline void tile8_products(__mmask8 mask, Index kc, const double* A,
+                                                                             Index lda, const double* B, Index bp,
+                                                                             Index bj, __m512d (&acc)[NR]) {
   #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) acc[j] = _mm512_setzero_pd();
   for (Index p = 0; p < kc; ++p) {
@@ -205,11 +217,37 @@ __attribute__((target("avx512f"))) inline void tile8_sub(__mmask8 mask, Index kc
     #pragma GCC unroll 8
     for (int j = 0; j < NR; ++j) acc[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(b[j * bj]), acc[j]);
   }
+}
+
+template <int NR>
+__attribute__((target("avx512f"))) inline void tile8_sub(__mmask8 mask, Index kc, const double* A, Index lda,
+                                                         const double* B, Index bp, Index bj, double* C, Index ldc,
+                                                         bool overwrite) {
+  __m512d acc[NR];
+  tile8_products<NR>(mask, kc, A, lda, B, bp, bj, acc);
   #pragma GCC unroll 8
   for (int j = 0; j < NR; ++j) {
     double* c = C + j * ldc;
     const __m512d c0 = overwrite ? _mm512_setzero_pd() : _mm512_maskz_loadu_pd(mask, c);
     _mm512_mask_storeu_pd(c, mask, _mm512_sub_pd(c0, acc[j]));
+  }
+}
+
+// columns.template operator()<NR>(j) for each group of n columns: groups of 8 (NR = 8), then the
+// last n mod 8 as one group (NR = 1 … 7)
+template <class F>
+inline void for_column_groups(Index n, F& columns) {
+  Index j = 0;
+  for (; j + 8 <= n; j += 8) columns.template operator()<8>(j);
+  switch (n - j) {
+    case 7: columns.template operator()<7>(j); break;
+    case 6: columns.template operator()<6>(j); break;
+    case 5: columns.template operator()<5>(j); break;
+    case 4: columns.template operator()<4>(j); break;
+    case 3: columns.template operator()<3>(j); break;
+    case 2: columns.template operator()<2>(j); break;
+    case 1: columns.template operator()<1>(j); break;
+    default: break;
   }
 }
 
@@ -233,18 +271,7 @@ __attribute__((target("avx512f,avx2,fma"))) void sub_avx512(Index m, Index n, In
                       ldc, ow);
       }
     };
-    Index j = 0;
-    for (; j + 8 <= n; j += 8) columns.template operator()<8>(j);
-    switch (n - j) {
-      case 7: columns.template operator()<7>(j); break;
-      case 6: columns.template operator()<6>(j); break;
-      case 5: columns.template operator()<5>(j); break;
-      case 4: columns.template operator()<4>(j); break;
-      case 3: columns.template operator()<3>(j); break;
-      case 2: columns.template operator()<2>(j); break;
-      case 1: columns.template operator()<1>(j); break;
-      default: break;
-    }
+    for_column_groups(n, columns);
   }
 }
 
@@ -285,18 +312,7 @@ __attribute__((target("avx512f"))) inline void tile16_scatter(Index kc, const do
                                                               Index bp, Index i0, Index j0, const int* rel,
                                                               double* T, Index ldt) {
   __m512d lo[NR], hi[NR];
-  #pragma GCC unroll 8
-  for (int j = 0; j < NR; ++j) lo[j] = hi[j] = _mm512_setzero_pd();
-  for (Index p = 0; p < kc; ++p) {
-    const __m512d a0 = _mm512_loadu_pd(A + p * lda), a1 = _mm512_loadu_pd(A + p * lda + 8);
-    const double* b = B + p * bp;
-    #pragma GCC unroll 8
-    for (int j = 0; j < NR; ++j) {
-      const __m512d bv = _mm512_set1_pd(b[j]);
-      lo[j] = _mm512_fmadd_pd(a0, bv, lo[j]);
-      hi[j] = _mm512_fmadd_pd(a1, bv, hi[j]);
-    }
-  }
+  tile16_products<NR>(kc, A, lda, B, bp, 1, lo, hi);
   const int* r0 = rel + i0;
   const bool c0 = r0[7] - r0[0] == 7, c1 = r0[15] - r0[8] == 7;
   #pragma GCC unroll 8
@@ -314,14 +330,7 @@ __attribute__((target("avx512f"))) inline void tile8_scatter(Index rows, Index k
                                                              const int* rel, double* T, Index ldt) {
   const __mmask8 mask = static_cast<__mmask8>((1u << rows) - 1u);
   __m512d acc[NR];
-  #pragma GCC unroll 8
-  for (int j = 0; j < NR; ++j) acc[j] = _mm512_setzero_pd();
-  for (Index p = 0; p < kc; ++p) {
-    const __m512d a = _mm512_maskz_loadu_pd(mask, A + p * lda);
-    const double* b = B + p * bp;
-    #pragma GCC unroll 8
-    for (int j = 0; j < NR; ++j) acc[j] = _mm512_fmadd_pd(a, _mm512_set1_pd(b[j]), acc[j]);
-  }
+  tile8_products<NR>(mask, kc, A, lda, B, bp, 1, acc);
   const int* r0 = rel + i0;
   const bool contiguous = r0[rows - 1] - r0[0] == rows - 1;
   #pragma GCC unroll 8
@@ -341,18 +350,7 @@ __attribute__((target("avx512f,avx2,fma"))) void sub_scatter_avx512(Index m, Ind
     for (; i + 16 <= m; i += 16) tile16_scatter<NR>(k, A + i, lda, A + j, lda, i, j, rel, T, ldt);
     for (; i < m; i += 8) tile8_scatter<NR>(std::min<Index>(8, m - i), k, A + i, lda, A + j, lda, i, j, rel, T, ldt);
   };
-  Index j = 0;
-  for (; j + 8 <= w; j += 8) columns.template operator()<8>(j);
-  switch (w - j) {
-    case 7: columns.template operator()<7>(j); break;
-    case 6: columns.template operator()<6>(j); break;
-    case 5: columns.template operator()<5>(j); break;
-    case 4: columns.template operator()<4>(j); break;
-    case 3: columns.template operator()<3>(j); break;
-    case 2: columns.template operator()<2>(j); break;
-    case 1: columns.template operator()<1>(j); break;
-    default: break;
-  }
+  for_column_groups(w, columns);
 }
 #endif
 

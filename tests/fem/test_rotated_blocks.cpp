@@ -58,6 +58,14 @@ SpMat element_pattern(int nodes, const std::vector<Element>& els) {
   P.makeCompressed();
   return P;
 }
+// an assembler on the kernel of `level`: 0 portable, 1 AVX2, 2 AVX-512
+RotatedBlockAssembler at_level(const SpMat& pattern, int level) {
+  RotatedBlockAssembler a(pattern);
+  a.use_simd(level >= 1);
+  a.use_wide(level == 2);
+  return a;
+}
+
 // Σ_e P_eᵀ (I ⊗ R_e) K_e (I ⊗ R_e)ᵀ P_e, dense
 MatX dense_rotated_sum(int nodes, const std::vector<Element>& els, const std::vector<Mat3>& R) {
   MatX ref = MatX::Zero(3 * nodes, 3 * nodes);
@@ -89,9 +97,7 @@ TEST(RotatedBlockAssembler, MatchesTheDenseRotatedSumAndIsExactlySymmetric) {
   for (int level : {0, 1, 2}) {
     if (level >= 1 && !cpu_has_avx2_fma()) continue;
     if (level == 2 && !cpu_has_avx512f()) continue;
-    RotatedBlockAssembler asmb(pattern);
-    asmb.use_simd(level >= 1);
-    asmb.use_wide(level == 2);
+    RotatedBlockAssembler asmb = at_level(pattern, level);
     ASSERT_EQ(asmb.uses_wide(), level == 2);
     for (const Element& el : els) asmb.add_element(el.K, el.nodes);
     ASSERT_EQ(asmb.elements(), static_cast<int>(els.size()));
@@ -136,9 +142,7 @@ TEST(RotatedBlockAssembler, SharesEqualRestBlocksAndStillRotatesEachElement) {
   for (int level : {0, 1, 2}) {
     if (level >= 1 && !cpu_has_avx2_fma()) continue;
     if (level == 2 && !cpu_has_avx512f()) continue;
-    RotatedBlockAssembler asmb(pattern);
-    asmb.use_simd(level >= 1);
-    asmb.use_wide(level == 2);
+    RotatedBlockAssembler asmb = at_level(pattern, level);
     for (const Element& el : els) asmb.add_element(el.K, el.nodes);
     EXPECT_EQ(asmb.stored_blocks(), 2 * 36 + 1) << "two orientations of the cell, and the 1-node element";
     std::vector<double> acc(asmb.accumulator_size(), 0.0);
@@ -150,9 +154,7 @@ TEST(RotatedBlockAssembler, SharesEqualRestBlocksAndStillRotatesEachElement) {
     // each, the same pattern, hence the same accumulator layout), added in the same order
     std::vector<double> unshared(asmb.accumulator_size(), 0.0);
     for (size_t e = 0; e < els.size(); ++e) {
-      RotatedBlockAssembler alone(pattern);
-      alone.use_simd(level >= 1);
-      alone.use_wide(level == 2);
+      RotatedBlockAssembler alone = at_level(pattern, level);
       alone.add_element(els[e].K, els[e].nodes);
       alone.add(0, R[e], unshared.data());
     }

@@ -502,6 +502,15 @@ void lower_solve(const ML& L, MX&& X, bool transposed, int simd) {
 }
 
 #if HYPLAN_SUPERNODAL_AVX2
+// l[j][j2] := L(j, j2) = c[j + j2·lda] for j2 < j: the strict lower triangle the row solves read
+template <int Wt>
+__attribute__((always_inline)) inline void strict_lower(const double* c, Index lda, double (&l)[Wt][Wt]) {
+  #pragma GCC unroll 8
+  for (int j = 0; j < Wt; ++j)
+    #pragma GCC unroll 8
+    for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
+}
+
 // Rows [m0, m) of the Wt columns at x (column j at x + j·lda) := X L⁻ᵀ for the Wt × Wt lower
 // triangle at c (L(j, j2) = c[j + j2·lda]; inv[j] = 1 / L(j, j)), row by row:
 // y_j = (x_j − Σ_{j2<j} L(j, j2) y_j2) · inv[j], the sum as fused multiply-adds in j2 order —
@@ -510,10 +519,7 @@ template <int Wt>
 __attribute__((target("avx2,fma"))) inline void solve_rows_lt(double* x, Index lda, Index m0, Index m, const double* c,
                                                                const double* inv) {
   double l[Wt][Wt];
-  #pragma GCC unroll 8
-  for (int j = 0; j < Wt; ++j)
-    #pragma GCC unroll 8
-    for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
+  strict_lower<Wt>(c, lda, l);
   Index i = m0;
   for (; i + 4 <= m; i += 4) {
     __m256d y[Wt];
@@ -545,10 +551,7 @@ template <int Wt>
 __attribute__((target("avx512f,avx2,fma"))) inline void solve_rows_lt_wide(double* x, Index lda, Index m0, Index m,
                                                                              const double* c, const double* inv) {
   double l[Wt][Wt];
-  #pragma GCC unroll 8
-  for (int j = 0; j < Wt; ++j)
-    #pragma GCC unroll 8
-    for (int j2 = 0; j2 < j; ++j2) l[j][j2] = c[j + j2 * lda];
+  strict_lower<Wt>(c, lda, l);
   Index i = m0;
   for (; i + 8 <= m; i += 8) {
     __m512d y[Wt];

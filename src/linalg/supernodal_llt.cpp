@@ -432,8 +432,9 @@ void solve_left_lower_avx2(const ML& L, MX&& X, int simd) {
 
 #if HYPLAN_SUPERNODAL_AVX2
 // x1 −= L21ᵀ g for one right-hand side (L21: nb × nc column-major, leading dimension ldl; g: nb
-// values): the back substitution's update, a dot product per column of L21, four columns at a time
-// on four AVX2 accumulators (Eigen's portable one runs on SSE2 and was ~10 % of a ×8 frame).
+// values): the back substitution's update, a dot product per column of L21, eight (then four, then
+// one) columns at a time on AVX2 accumulators (Eigen's portable one runs on SSE2 and was ~10 % of a
+// ×8 frame).
 __attribute__((target("avx2,fma"))) inline double hsum(__m256d v) {
   const __m128d s = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
   return _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
@@ -442,6 +443,28 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
                                                       const double* g, double* x1) {
   const Index nb4 = nb / 4 * 4;
   Index j = 0;
+  // eight independent chains of fused multiply-adds keep both FMA pipes busy (four leave them
+  // waiting on the latency); each column's sum is formed as in the four- and one-column loops
+  // below, so the result does not depend on which loop took it
+  for (; j + 8 <= nc; j += 8) {
+    const double* l0 = L21 + j * ldl;
+    __m256d a[8];
+    #pragma GCC unroll 8
+    for (int c = 0; c < 8; ++c) a[c] = _mm256_setzero_pd();
+    for (Index p = 0; p < nb4; p += 4) {
+      const __m256d gv = _mm256_loadu_pd(g + p);
+      #pragma GCC unroll 8
+      for (int c = 0; c < 8; ++c) a[c] = _mm256_fmadd_pd(_mm256_loadu_pd(l0 + c * ldl + p), gv, a[c]);
+    }
+    double s[8];
+    #pragma GCC unroll 8
+    for (int c = 0; c < 8; ++c) s[c] = hsum(a[c]);
+    for (Index p = nb4; p < nb; ++p)
+      #pragma GCC unroll 8
+      for (int c = 0; c < 8; ++c) s[c] += l0[c * ldl + p] * g[p];
+    #pragma GCC unroll 8
+    for (int c = 0; c < 8; ++c) x1[j + c] -= s[c];
+  }
   for (; j + 4 <= nc; j += 4) {
     const double* l0 = L21 + j * ldl;
     const double *l1 = l0 + ldl, *l2 = l1 + ldl, *l3 = l2 + ldl;
@@ -472,6 +495,113 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
     double sj = hsum(a);
     for (Index p = nb4; p < nb; ++p) sj += l[p] * g[p];
     x1[j] -= sj;
+  }
+}
+
+// x := L⁻ᵀ x for the nc × nc lower triangle at L (leading dimension ldl) and one right-hand side:
+// blocks of eight columns from the last, each first updated by the solved values after it (the
+// dot-product kernel above, on the block's contiguous columns below it), then its own triangle
+// backwards in registers: y_j := y_j / L(j, j) as y_j · (1 / L(j, j)), the inverses formed ahead
+// off the dependency chain, then y_i −= L(j, i) y_j for the i < j, so the chain through the block
+// is one multiply and one fused multiply-add per column. Eigen's triangular solve ran its matrix
+// machinery (packing, a 4 × 4 GEBP micro-kernel) on this one column: ~40 % of the back
+// substitution.
+template <int H>
+__attribute__((target("avx2,fma"), always_inline)) inline void solve_lt_block(const double* L, Index ldl, double* x) {
+  double inv[H], y[H];
+  #pragma GCC unroll 8
+  for (int r = 0; r < H; ++r) {
+    inv[r] = 1.0 / L[r + r * ldl];
+    y[r] = x[r];
+  }
+  #pragma GCC unroll 8
+  for (int j = H - 1; j >= 0; --j) {
+    y[j] *= inv[j];
+    #pragma GCC unroll 8
+    for (int i = 0; i < j; ++i) y[i] = std::fma(-L[j + i * ldl], y[j], y[i]);
+  }
+  #pragma GCC unroll 8
+  for (int r = 0; r < H; ++r) x[r] = y[r];
+}
+__attribute__((target("avx2,fma"))) void solve_lt_one_avx2(Index nc, const double* L, Index ldl, double* x) {
+  for (Index j1 = nc; j1 > 0;) {
+    const Index j0 = std::max<Index>(0, j1 - 8);
+    if (j1 < nc) sub_atx_avx2(nc - j1, j1 - j0, L + j1 + j0 * ldl, ldl, x + j1, x + j0);
+    const double* Lb = L + j0 + j0 * ldl;
+    switch (j1 - j0) {
+      case 8: solve_lt_block<8>(Lb, ldl, x + j0); break;
+      case 7: solve_lt_block<7>(Lb, ldl, x + j0); break;
+      case 6: solve_lt_block<6>(Lb, ldl, x + j0); break;
+      case 5: solve_lt_block<5>(Lb, ldl, x + j0); break;
+      case 4: solve_lt_block<4>(Lb, ldl, x + j0); break;
+      case 3: solve_lt_block<3>(Lb, ldl, x + j0); break;
+      case 2: solve_lt_block<2>(Lb, ldl, x + j0); break;
+      default: solve_lt_block<1>(Lb, ldl, x + j0); break;
+    }
+    j1 = j0;
+  }
+}
+#endif
+
+#if HYPLAN_SUPERNODAL_AVX2
+// One right-hand side through supernode columns forward: x (nc values) := L11⁻¹ x and
+// w (nb values) := −L21 x (the new x), for the nr × nc block at L (leading dimension ldl; rows nc…nr
+// are L21). Blocks of eight columns from the first: the block's triangle in registers
+// (y_c := y_c · (1 / L(c, c)), then y_r −= L(r, c) y_c for the r > c in the block), then the rows
+// below it in the block's columns, four rows per vector, each row's updates in column order.
+template <int H>
+__attribute__((target("avx2,fma"), always_inline)) inline void forward_block(const double* L, Index ldl, double* x) {
+  double inv[H], y[H];
+  #pragma GCC unroll 8
+  for (int r = 0; r < H; ++r) {
+    inv[r] = 1.0 / L[r + r * ldl];
+    y[r] = x[r];
+  }
+  #pragma GCC unroll 8
+  for (int c = 0; c < H; ++c) {
+    y[c] *= inv[c];
+    #pragma GCC unroll 8
+    for (int r = c + 1; r < H; ++r) y[r] = std::fma(-L[r + c * ldl], y[c], y[r]);
+  }
+  #pragma GCC unroll 8
+  for (int r = 0; r < H; ++r) x[r] = y[r];
+}
+// v[p] −= Σ_c L(p, c) y[c] for the h columns at L and rows p < m (four per vector)
+__attribute__((target("avx2,fma"))) inline void sub_ay_avx2(Index m, Index h, const double* L, Index ldl,
+                                                            const double* y, double* v) {
+  const Index m4 = m / 4 * 4;
+  for (Index p = 0; p < m4; p += 4) {
+    __m256d acc = _mm256_loadu_pd(v + p);
+    for (Index c = 0; c < h; ++c)
+      acc = _mm256_fnmadd_pd(_mm256_loadu_pd(L + p + c * ldl), _mm256_set1_pd(y[c]), acc);
+    _mm256_storeu_pd(v + p, acc);
+  }
+  for (Index p = m4; p < m; ++p) {
+    double a = v[p];
+    for (Index c = 0; c < h; ++c) a = std::fma(-L[p + c * ldl], y[c], a);
+    v[p] = a;
+  }
+}
+__attribute__((target("avx2,fma"))) void forward_one_avx2(Index nr, Index nc, const double* L, Index ldl, double* x,
+                                                          double* w) {
+  const Index nb = nr - nc;
+  for (Index p = 0; p < nb; ++p) w[p] = 0.0;
+  for (Index j0 = 0; j0 < nc; j0 += 8) {
+    const Index h = std::min<Index>(8, nc - j0);
+    const double* Lb = L + j0 + j0 * ldl;
+    switch (h) {
+      case 8: forward_block<8>(Lb, ldl, x + j0); break;
+      case 7: forward_block<7>(Lb, ldl, x + j0); break;
+      case 6: forward_block<6>(Lb, ldl, x + j0); break;
+      case 5: forward_block<5>(Lb, ldl, x + j0); break;
+      case 4: forward_block<4>(Lb, ldl, x + j0); break;
+      case 3: forward_block<3>(Lb, ldl, x + j0); break;
+      case 2: forward_block<2>(Lb, ldl, x + j0); break;
+      default: forward_block<1>(Lb, ldl, x + j0); break;
+    }
+    const Index j1 = j0 + h;
+    sub_ay_avx2(nc - j1, h, L + j1 + j0 * ldl, ldl, x + j0, x + j1);  // the diagonal block's rows below
+    sub_ay_avx2(nb, h, L + nc + j0 * ldl, ldl, x + j0, w);           // and L21's
   }
 }
 #endif
@@ -895,9 +1025,19 @@ void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
   const int k1 = sym_->super[t], nc = sym_->super[t + 1] - k1, nr = sym_->pi[t + 1] - sym_->pi[t], nb = nr - nc;
   const ConstBlock Lt(x_.data() + sym_->px[t], nr, nc);
   auto X1 = X.middleRows(k1, nc);
+  const Eigen::Index ncols = X.cols();
+#if HYPLAN_SUPERNODAL_AVX2
+  if (simd_ && ncols == 1) {
+    double* w = scratch(nb);
+    forward_one_avx2(nr, nc, Lt.data(), nr, X1.data(), w);
+    const int* below = sym_->s.data() + sym_->pi[t] + nc;
+    double* x = X.data();
+    for (int i = 0; i < nb; ++i) x[below[i]] += w[i];
+    return;
+  }
+#endif
   lower_solve(Lt.topRows(nc), X1, false, level());
   if (nb == 0) return;
-  const Eigen::Index ncols = X.cols();
   Block W(scratch(nb * ncols), nb, ncols);
   sub_ab(W, Lt.bottomRows(nb), X1, level(), true);  // W = −L21 X1
   const int* below = sym_->s.data() + sym_->pi[t] + nc;
@@ -942,6 +1082,12 @@ void SupernodalLlt::upper_solve_in_place(Ref<MatX> X) {
 #endif
         sub_product(X1, Lt.bottomRows(nb).transpose(), G);
     }
+#if HYPLAN_SUPERNODAL_AVX2
+    if (simd_ && ncols == 1) {
+      solve_lt_one_avx2(nc, Lt.data(), nr, X1.data());
+      continue;
+    }
+#endif
     lower_solve(Lt.topRows(nc), X1, true, level());
   }
 }

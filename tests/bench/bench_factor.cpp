@@ -123,3 +123,45 @@ void BM_TissueComplianceFullSolves(benchmark::State& st) {
 BENCHMARK(BM_TissueComplianceGram)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TissueComplianceFullSolves)->Unit(benchmark::kMillisecond);
 }  // namespace
+
+namespace {
+// One right-hand side through each system's factor: the back substitution x = P⁻ᵀ L⁻ᵀ z of the
+// corrective motion, and the forward one z = L⁻¹ P b (in a frame, fused into the factorization).
+// Both read all of L once.
+void one_rhs_bench(benchmark::State& st, CholmodSolver& chol, bool upper) {
+  const VecX b = VecX::LinSpaced(chol.rows(), -1.0, 1.0);
+  VecX x(chol.rows());
+  for (auto _ : st) {
+    if (upper)
+      chol.upper_solve(b, x);
+    else
+      chol.lower_solve(b, x);
+    benchmark::DoNotOptimize(x.data());
+  }
+  st.counters["nnz_L"] = static_cast<double>(chol.factor_nonzeros());
+}
+void BM_ArmUpperSolve(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+  one_rhs_bench(st, f.ws.arm.chol, true);
+}
+void BM_TissueUpperSolve(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  one_rhs_bench(st, f.ws.tissue.chol, true);
+}
+void BM_ArmLowerSolve(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+  one_rhs_bench(st, f.ws.arm.chol, false);
+}
+void BM_TissueLowerSolve(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  one_rhs_bench(st, f.ws.tissue.chol, false);
+}
+BENCHMARK(BM_ArmUpperSolve)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TissueUpperSolve)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ArmLowerSolve)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TissueLowerSolve)->Unit(benchmark::kMicrosecond);
+}  // namespace

@@ -209,6 +209,15 @@ TEST(SupernodalLlt, WideSupernodeSolvesAndReportsTheFailingColumn) {
     sn.forward_in_place(Y, reached);
     EXPECT_LT((Y - Yd).cwiseAbs().maxCoeff(), 1e-12 * Yd.cwiseAbs().maxCoeff()) << "simd " << simd;
     EXPECT_EQ(static_cast<int>(reached.size()), n);
+    // one right-hand side at a time: the single-column kernels (blocks of eight columns, the
+    // last one of four here), forward alone and forward then back
+    for (int j = 0; j < 3; ++j) {
+      MatX y = B0.col(j), x = B0.col(j);
+      sn.lower_solve_in_place(y);
+      sn.solve_in_place(x);
+      EXPECT_LT((y - Yd.col(j)).cwiseAbs().maxCoeff(), 1e-12 * Yd.col(j).cwiseAbs().maxCoeff()) << "simd " << simd;
+      EXPECT_LT((x - Xd.col(j)).cwiseAbs().maxCoeff(), 1e-12 * Xd.col(j).cwiseAbs().maxCoeff()) << "simd " << simd;
+    }
   }
   SupernodalLlt sn;
   analyze_dense(sn, n);

@@ -69,6 +69,19 @@ void BM_TissueFactorize(benchmark::State& st) {
   f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
   for (auto _ : st) f.ws.tissue.chol.factorize(f.ws.tissue.A);
 }
+// As in a frame: the arm's assembly and factorization (untimed) before each tissue
+// factorization. Warm in the loop above, the tissue factorization runs ~15–20 % slower after other
+// code than after itself (docs/performance.md): this is the figure the frames see.
+void BM_TissueFactorizeAfterArm(benchmark::State& st) {
+  Fixture& f = Fixture::get();
+  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  for (auto _ : st) {
+    st.PauseTiming();
+    f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+    st.ResumeTiming();
+    f.ws.tissue.chol.factorize(f.ws.tissue.A);
+  }
+}
 void BM_ArmFactorize(benchmark::State& st) {
   Fixture& f = Fixture::get();
   f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
@@ -78,6 +91,7 @@ BENCHMARK(BM_ArmAssemble)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ArmFactorize)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TissueAssemble)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TissueFactorize)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TissueFactorizeAfterArm)->Unit(benchmark::kMillisecond);
 }  // namespace
 
 namespace {

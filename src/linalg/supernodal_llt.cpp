@@ -445,7 +445,8 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
   Index j = 0;
   // eight independent chains of fused multiply-adds keep both FMA pipes busy (four leave them
   // waiting on the latency); each column's sum is formed as in the four- and one-column loops
-  // below, so the result does not depend on which loop took it
+  // below, so the result does not depend on which loop took it (the scalar tails are explicit
+  // fused multiply-adds: no choice of the compiler's contraction can set the loops apart)
   for (; j + 8 <= nc; j += 8) {
     const double* l0 = L21 + j * ldl;
     __m256d a[8];
@@ -461,7 +462,7 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
     for (int c = 0; c < 8; ++c) s[c] = hsum(a[c]);
     for (Index p = nb4; p < nb; ++p)
       #pragma GCC unroll 8
-      for (int c = 0; c < 8; ++c) s[c] += l0[c * ldl + p] * g[p];
+      for (int c = 0; c < 8; ++c) s[c] = std::fma(l0[c * ldl + p], g[p], s[c]);
     #pragma GCC unroll 8
     for (int c = 0; c < 8; ++c) x1[j + c] -= s[c];
   }
@@ -478,10 +479,10 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
     }
     double s0 = hsum(a0), s1 = hsum(a1), s2 = hsum(a2), s3 = hsum(a3);
     for (Index p = nb4; p < nb; ++p) {
-      s0 += l0[p] * g[p];
-      s1 += l1[p] * g[p];
-      s2 += l2[p] * g[p];
-      s3 += l3[p] * g[p];
+      s0 = std::fma(l0[p], g[p], s0);
+      s1 = std::fma(l1[p], g[p], s1);
+      s2 = std::fma(l2[p], g[p], s2);
+      s3 = std::fma(l3[p], g[p], s3);
     }
     x1[j] -= s0;
     x1[j + 1] -= s1;
@@ -493,7 +494,7 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
     __m256d a = _mm256_setzero_pd();
     for (Index p = 0; p < nb4; p += 4) a = _mm256_fmadd_pd(_mm256_loadu_pd(l + p), _mm256_loadu_pd(g + p), a);
     double sj = hsum(a);
-    for (Index p = nb4; p < nb; ++p) sj += l[p] * g[p];
+    for (Index p = nb4; p < nb; ++p) sj = std::fma(l[p], g[p], sj);
     x1[j] -= sj;
   }
 }
@@ -545,8 +546,8 @@ __attribute__((target("avx2,fma"))) void solve_lt_one_avx2(Index nc, const doubl
 
 #if HYPLAN_SUPERNODAL_AVX2
 // One right-hand side through supernode columns forward: x (nc values) := L11⁻¹ x and
-// w (nb values) := −L21 x (the new x), for the nr × nc block at L (leading dimension ldl; rows nc…nr
-// are L21). Blocks of eight columns from the first: the block's triangle in registers
+// w (nb values) := −L21 x (the new x), for the nr × nc block at L (leading dimension ldl; rows
+// nc…nr−1 are L21). Blocks of eight columns from the first: the block's triangle in registers
 // (y_c := y_c · (1 / L(c, c)), then y_r −= L(r, c) y_c for the r > c in the block), then the rows
 // below it in the block's columns, four rows per vector, each row's updates in column order.
 template <int H>

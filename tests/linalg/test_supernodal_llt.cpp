@@ -119,7 +119,12 @@ TEST(SupernodalLlt, FactorEqualsCholmodsSupernodalFactor) {
       MatX X = B;
       sn.solve_in_place(X);
       EXPECT_LT((X - Xd).cwiseAbs().maxCoeff(), 1e-11 * Xd.cwiseAbs().maxCoeff()) << "trial " << trial << ", simd " << simd;
-      // one right-hand side (the back substitution's own single-column kernel)
+      // one right-hand side (the single-column kernels, through supernodes with rows below):
+      // forward alone (natural ordering: L is A's own factor), then forward and back
+      MatX y1 = B.col(0);
+      sn.lower_solve_in_place(y1);
+      const MatX Y1d = Eigen::LLT<MatX>(MatX(A)).matrixL().solve(B.col(0));
+      EXPECT_LT((y1 - Y1d).cwiseAbs().maxCoeff(), 1e-11 * Y1d.cwiseAbs().maxCoeff()) << "trial " << trial << ", simd " << simd;
       MatX x1 = B.col(0);
       sn.solve_in_place(x1);
       EXPECT_LT((x1 - Xd.col(0)).cwiseAbs().maxCoeff(), 1e-11 * Xd.col(0).cwiseAbs().maxCoeff()) << "trial " << trial << ", simd " << simd;

@@ -499,74 +499,65 @@ __attribute__((target("avx2,fma"))) void sub_atx_avx2(Index nb, Index nc, const 
   }
 }
 
-// x := L⁻ᵀ x for the nc × nc lower triangle at L (leading dimension ldl) and one right-hand side:
-// blocks of eight columns from the last, each first updated by the solved values after it (the
-// dot-product kernel above, on the block's contiguous columns below it), then its own triangle
-// backwards in registers: y_j := y_j / L(j, j) as y_j · (1 / L(j, j)), the inverses formed ahead
-// off the dependency chain, then y_i −= L(j, i) y_j for the i < j, so the chain through the block
-// is one multiply and one fused multiply-add per column. Eigen's triangular solve ran its matrix
-// machinery (packing, a 4 × 4 GEBP micro-kernel) on this one column: ~40 % of the back
-// substitution.
-template <int H>
-__attribute__((target("avx2,fma"), always_inline)) inline void solve_lt_block(const double* L, Index ldl, double* x) {
+// The h ≤ 8 columns' triangle of a single-column triangular solve, in registers, at L (leading
+// dimension ldl): y_j := y_j / L(j, j) as y_j · (1 / L(j, j)), the inverses formed ahead off the
+// dependency chain, then one fused multiply-add for each row still to solve — back (x := L⁻ᵀ x,
+// from the last column: y_i −= L(j, i) y_j for the i < j) or forward (x := L⁻¹ x, from the first:
+// y_r −= L(r, c) y_c for the r > c). The chain through the block is one multiply and one FMA per
+// column. Eigen's triangular solve ran its matrix machinery (packing, a 4 × 4 GEBP micro-kernel)
+// on these single columns: ~40 % of the back substitution.
+template <int H, bool Back>
+__attribute__((target("avx2,fma"), always_inline)) inline void triangle_block(const double* L, Index ldl, double* x) {
   double inv[H], y[H];
   #pragma GCC unroll 8
   for (int r = 0; r < H; ++r) {
     inv[r] = 1.0 / L[r + r * ldl];
     y[r] = x[r];
   }
-  #pragma GCC unroll 8
-  for (int j = H - 1; j >= 0; --j) {
-    y[j] *= inv[j];
+  if constexpr (Back) {
     #pragma GCC unroll 8
-    for (int i = 0; i < j; ++i) y[i] = std::fma(-L[j + i * ldl], y[j], y[i]);
+    for (int j = H - 1; j >= 0; --j) {
+      y[j] *= inv[j];
+      #pragma GCC unroll 8
+      for (int i = 0; i < j; ++i) y[i] = std::fma(-L[j + i * ldl], y[j], y[i]);
+    }
+  } else {
+    #pragma GCC unroll 8
+    for (int c = 0; c < H; ++c) {
+      y[c] *= inv[c];
+      #pragma GCC unroll 8
+      for (int r = c + 1; r < H; ++r) y[r] = std::fma(-L[r + c * ldl], y[c], y[r]);
+    }
   }
   #pragma GCC unroll 8
   for (int r = 0; r < H; ++r) x[r] = y[r];
 }
+template <bool Back>
+__attribute__((target("avx2,fma"))) inline void triangle_block(Index h, const double* L, Index ldl, double* x) {
+  switch (h) {
+    case 8: triangle_block<8, Back>(L, ldl, x); break;
+    case 7: triangle_block<7, Back>(L, ldl, x); break;
+    case 6: triangle_block<6, Back>(L, ldl, x); break;
+    case 5: triangle_block<5, Back>(L, ldl, x); break;
+    case 4: triangle_block<4, Back>(L, ldl, x); break;
+    case 3: triangle_block<3, Back>(L, ldl, x); break;
+    case 2: triangle_block<2, Back>(L, ldl, x); break;
+    default: triangle_block<1, Back>(L, ldl, x); break;
+  }
+}
+
+// x := L⁻ᵀ x for the nc × nc lower triangle at L (leading dimension ldl) and one right-hand side:
+// blocks of eight columns from the last, each first updated by the solved values after it (the
+// dot-product kernel above, on the block's contiguous columns below it), then its own triangle.
 __attribute__((target("avx2,fma"))) void solve_lt_one_avx2(Index nc, const double* L, Index ldl, double* x) {
   for (Index j1 = nc; j1 > 0;) {
     const Index j0 = std::max<Index>(0, j1 - 8);
     if (j1 < nc) sub_atx_avx2(nc - j1, j1 - j0, L + j1 + j0 * ldl, ldl, x + j1, x + j0);
-    const double* Lb = L + j0 + j0 * ldl;
-    switch (j1 - j0) {
-      case 8: solve_lt_block<8>(Lb, ldl, x + j0); break;
-      case 7: solve_lt_block<7>(Lb, ldl, x + j0); break;
-      case 6: solve_lt_block<6>(Lb, ldl, x + j0); break;
-      case 5: solve_lt_block<5>(Lb, ldl, x + j0); break;
-      case 4: solve_lt_block<4>(Lb, ldl, x + j0); break;
-      case 3: solve_lt_block<3>(Lb, ldl, x + j0); break;
-      case 2: solve_lt_block<2>(Lb, ldl, x + j0); break;
-      default: solve_lt_block<1>(Lb, ldl, x + j0); break;
-    }
+    triangle_block<true>(j1 - j0, L + j0 + j0 * ldl, ldl, x + j0);
     j1 = j0;
   }
 }
-#endif
 
-#if HYPLAN_SUPERNODAL_AVX2
-// One right-hand side through supernode columns forward: x (nc values) := L11⁻¹ x and
-// w (nb values) := −L21 x (the new x), for the nr × nc block at L (leading dimension ldl; rows
-// nc…nr−1 are L21). Blocks of eight columns from the first: the block's triangle in registers
-// (y_c := y_c · (1 / L(c, c)), then y_r −= L(r, c) y_c for the r > c in the block), then the rows
-// below it in the block's columns, four rows per vector, each row's updates in column order.
-template <int H>
-__attribute__((target("avx2,fma"), always_inline)) inline void forward_block(const double* L, Index ldl, double* x) {
-  double inv[H], y[H];
-  #pragma GCC unroll 8
-  for (int r = 0; r < H; ++r) {
-    inv[r] = 1.0 / L[r + r * ldl];
-    y[r] = x[r];
-  }
-  #pragma GCC unroll 8
-  for (int c = 0; c < H; ++c) {
-    y[c] *= inv[c];
-    #pragma GCC unroll 8
-    for (int r = c + 1; r < H; ++r) y[r] = std::fma(-L[r + c * ldl], y[c], y[r]);
-  }
-  #pragma GCC unroll 8
-  for (int r = 0; r < H; ++r) x[r] = y[r];
-}
 // v[p] −= Σ_c L(p, c) y[c] for the h columns at L and rows p < m (four per vector)
 __attribute__((target("avx2,fma"))) inline void sub_ay_avx2(Index m, Index h, const double* L, Index ldl,
                                                             const double* y, double* v) {
@@ -583,23 +574,17 @@ __attribute__((target("avx2,fma"))) inline void sub_ay_avx2(Index m, Index h, co
     v[p] = a;
   }
 }
+// One right-hand side through supernode columns forward: x (nc values) := L11⁻¹ x and
+// w (nb values) := −L21 x (the new x), for the nr × nc block at L (leading dimension ldl; rows
+// nc…nr−1 are L21). Blocks of eight columns from the first: the block's triangle, then the rows
+// below it in the block's columns, four rows per vector, each row's updates in column order.
 __attribute__((target("avx2,fma"))) void forward_one_avx2(Index nr, Index nc, const double* L, Index ldl, double* x,
                                                           double* w) {
   const Index nb = nr - nc;
   for (Index p = 0; p < nb; ++p) w[p] = 0.0;
   for (Index j0 = 0; j0 < nc; j0 += 8) {
     const Index h = std::min<Index>(8, nc - j0);
-    const double* Lb = L + j0 + j0 * ldl;
-    switch (h) {
-      case 8: forward_block<8>(Lb, ldl, x + j0); break;
-      case 7: forward_block<7>(Lb, ldl, x + j0); break;
-      case 6: forward_block<6>(Lb, ldl, x + j0); break;
-      case 5: forward_block<5>(Lb, ldl, x + j0); break;
-      case 4: forward_block<4>(Lb, ldl, x + j0); break;
-      case 3: forward_block<3>(Lb, ldl, x + j0); break;
-      case 2: forward_block<2>(Lb, ldl, x + j0); break;
-      default: forward_block<1>(Lb, ldl, x + j0); break;
-    }
+    triangle_block<false>(h, L + j0 + j0 * ldl, ldl, x + j0);
     const Index j1 = j0 + h;
     sub_ay_avx2(nc - j1, h, L + j1 + j0 * ldl, ldl, x + j0, x + j1);  // the diagonal block's rows below
     sub_ay_avx2(nb, h, L + nc + j0 * ldl, ldl, x + j0, w);           // and L21's

@@ -154,28 +154,17 @@ void one_rhs_bench(benchmark::State& st, CholmodSolver& chol, bool upper) {
   }
   st.counters["nnz_L"] = static_cast<double>(chol.factor_nonzeros());
 }
-void BM_ArmUpperSolve(benchmark::State& st) {
+// each factor, each half of the solve: BM_OneRhs/arm_upper, …/tissue_lower
+void BM_OneRhs(benchmark::State& st, bool arm, bool upper) {
   Fixture& f = Fixture::get();
-  f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
-  one_rhs_bench(st, f.ws.arm.chol, true);
+  if (arm)
+    f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
+  else
+    f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
+  one_rhs_bench(st, arm ? f.ws.arm.chol : f.ws.tissue.chol, upper);
 }
-void BM_TissueUpperSolve(benchmark::State& st) {
-  Fixture& f = Fixture::get();
-  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
-  one_rhs_bench(st, f.ws.tissue.chol, true);
-}
-void BM_ArmLowerSolve(benchmark::State& st) {
-  Fixture& f = Fixture::get();
-  f.m->arm->assemble(f.s.arm, 0.01, f.ws.arm);
-  one_rhs_bench(st, f.ws.arm.chol, false);
-}
-void BM_TissueLowerSolve(benchmark::State& st) {
-  Fixture& f = Fixture::get();
-  f.m->tissue->assemble(f.s.tissue, 0.01, f.ws.tissue);
-  one_rhs_bench(st, f.ws.tissue.chol, false);
-}
-BENCHMARK(BM_ArmUpperSolve)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_TissueUpperSolve)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_ArmLowerSolve)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_TissueLowerSolve)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_OneRhs, arm_upper, true, true)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_OneRhs, tissue_upper, false, true)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_OneRhs, arm_lower, true, false)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_OneRhs, tissue_lower, false, false)->Unit(benchmark::kMicrosecond);
 }  // namespace

@@ -1012,22 +1012,24 @@ void SupernodalLlt::forward_supernode(int t, Ref<MatX> X) {
   const ConstBlock Lt(x_.data() + sym_->px[t], nr, nc);
   auto X1 = X.middleRows(k1, nc);
   const Eigen::Index ncols = X.cols();
+  Block W(scratch(nb * ncols), nb, ncols);  // W = −L21 X1 (the new X1)
 #if HYPLAN_SUPERNODAL_AVX2
   if (simd_ && ncols == 1) {
-    double* w = scratch(nb);
-    forward_one_avx2(nr, nc, Lt.data(), nr, X1.data(), w);
-    const int* below = sym_->s.data() + sym_->pi[t] + nc;
-    double* x = X.data();
-    for (int i = 0; i < nb; ++i) x[below[i]] += w[i];
-    return;
-  }
+    forward_one_avx2(nr, nc, Lt.data(), nr, X1.data(), W.data());
+  } else
 #endif
-  lower_solve(Lt.topRows(nc), X1, false, level());
-  if (nb == 0) return;
-  Block W(scratch(nb * ncols), nb, ncols);
-  sub_ab(W, Lt.bottomRows(nb), X1, level(), true);  // W = −L21 X1
+  {
+    lower_solve(Lt.topRows(nc), X1, false, level());
+    if (nb == 0) return;
+    sub_ab(W, Lt.bottomRows(nb), X1, level(), true);
+  }
+  // added to X's rows below (each entry one addition)
   const int* below = sym_->s.data() + sym_->pi[t] + nc;
-  for (int i = 0; i < nb; ++i) X.row(below[i]) += W.row(i);
+  for (Eigen::Index c = 0; c < ncols; ++c) {
+    double* x = X.data() + c * X.outerStride();
+    const double* w = W.data() + c * nb;
+    for (int i = 0; i < nb; ++i) x[below[i]] += w[i];
+  }
 }
 
 void SupernodalLlt::forward_turn(int t, Ref<MatX> X) {

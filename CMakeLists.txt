@@ -74,9 +74,12 @@ target_link_libraries(hyplan
           nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hyplan SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_options(hyplan PRIVATE -Wall -Wextra)
-# polar_rotation and its four-lane AVX2 twin must round alike: no fused multiply-adds in either
-# (the default -ffp-contract=fast would fuse the scalar one's under -march=native)
-set_source_files_properties(src/fem/corotational_hex.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# polar_rotation and its four-lane AVX2 twin must round alike, and so must
+# closest_point_on_triangle and the collision query's four-lane leaf kernel: no fused
+# multiply-adds in either (the default -ffp-contract=fast would fuse the scalar ones under
+# -march=native)
+set_source_files_properties(src/fem/corotational_hex.cpp src/collision/closest_point.cpp
+                            src/collision/triangle_bvh.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # Precompiled headers: only outside headers that every build needs anyway. They hide a missing
 # #include of them in a hyplan source; the sanitized build (scripts/test_sanitized.sh) has them
 # off, but as a unity build it checks only the first source of each batch of 8 alone.

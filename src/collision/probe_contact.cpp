@@ -30,35 +30,24 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
   HYPLAN_THROW_UNLESS(opts.max_per_sample >= 1,
                       "detect_contacts: max_per_sample: expected ≥ 1, got " << opts.max_per_sample);
   const double cos_side = std::cos(opts.side_angle);
-  thread_local TriangleBvh::NearestQueue queue;  // scratch kept between calls: no per-frame allocation
+  thread_local TriangleBvh::SideScratch scratch;  // kept between calls: no per-frame allocation
+  thread_local std::vector<TriangleHit> sides;
   for (int i = 0; i < samples.rows(); ++i) {
     const Vec3 x = samples.row(i).transpose();
     if (opts.max_per_sample > 1) {
-      // the hits in TriangleBvh::within's order, as far as needed (usually a few of many): a
-      // best-first traversal gives the same hits as sorting them all, without computing them all
-      // Triangles facing like a side already kept are passed over unevaluated (the queue's
-      // exclusion list holds the kept normals: the same test as `distinct` below).
-      const size_t first = contacts.size();
-      queue.exclude.clear();
-      queue.exclude_cos = cos_side;
-      queue.normal_sign = sign;
-      wall.nearest_first(x, reach, queue, [&](const TriangleHit& h) {
-        const Vec3 n = sign * wall.face_normal(h.triangle);
-        bool distinct = true;
-        for (size_t k = first; k < contacts.size() && distinct; ++k)
-          distinct = contacts[k].normal.dot(n) < cos_side;
-        if (!distinct) return true;
-        queue.exclude.push_back(n);
+      // the nearest wall point, then the nearest of a triangle facing at least side_angle away
+      // from every side taken, and so on (TriangleBvh::nearest_sides)
+      wall.nearest_sides(x, reach, opts.max_per_sample, cos_side, sign, scratch, sides);
+      for (const TriangleHit& h : sides) {
         Contact c;
         c.sample = i;
         c.triangle = h.triangle;
         c.bary = h.bary;
         c.p_wall = h.point;
-        c.normal = n;
-        c.gap = n.dot(x - h.point) - radius;
+        c.normal = sign * wall.face_normal(h.triangle);
+        c.gap = c.normal.dot(x - h.point) - radius;
         contacts.push_back(c);
-        return static_cast<int>(contacts.size() - first) < opts.max_per_sample;
-      });
+      }
       continue;
     }
     TriangleHit hit;

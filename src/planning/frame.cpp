@@ -372,11 +372,29 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   t0 = Clock::now();
   ws.contacts.clear();
   if (sys.wall) {
-    ws.wall_x.resize(sys.wall->map.jacobian().rows());
-    ws.wall_x.noalias() = sys.wall->map.jacobian() * s.tissue.p;
-    const Eigen::Index nv = ws.wall_x.size() / 3;
+    // the wall's vertices x_v = Σ_g w_vg p_g, by rows of the weights (the products and sums of the
+    // jacobian's (W ⊗ I₃) p, in its order: grid nodes ascending)
+    if (!ws.bvh_built) ws.wall_weights = sys.wall->map.weights();
+    const Eigen::Index nv = ws.wall_weights.rows();
     ws.wall_V.resize(nv, 3);
-    for (Eigen::Index v = 0; v < nv; ++v) ws.wall_V.row(v) = ws.wall_x.segment<3>(3 * v).transpose();
+    {
+      const int* outer = ws.wall_weights.outerIndexPtr();
+      const int* inner = ws.wall_weights.innerIndexPtr();
+      const double* w = ws.wall_weights.valuePtr();
+      const double* p = s.tissue.p.data();
+      for (Eigen::Index v = 0; v < nv; ++v) {
+        double x = 0.0, y = 0.0, z = 0.0;
+        for (int k = outer[v]; k < outer[v + 1]; ++k) {
+          const double* pg = p + 3 * inner[k];
+          x += w[k] * pg[0];
+          y += w[k] * pg[1];
+          z += w[k] * pg[2];
+        }
+        ws.wall_V(v, 0) = x;
+        ws.wall_V(v, 1) = y;
+        ws.wall_V(v, 2) = z;
+      }
+    }
     if (!ws.bvh_built) {
       // leaves of 16 faces: the multi-side contact query opens fewer nodes (detection 0.21 → 0.17
       // ms/frame on the default scene against leaves of 4; 8 and 32 in between or equal)

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "hyplan/collision/probe_contact.hpp"
 #include "hyplan/scene/scene_build.hpp"
 #include "hyplan/scene/scene_io.hpp"
 
@@ -74,4 +75,48 @@ void BM_DirectContactFrame(benchmark::State& st) {
   a.time_frame(st, fs, EffectorTask{});
 }
 BENCHMARK(BM_DirectContactFrame)->Unit(benchmark::kMillisecond);
+// The frame's collision query alone (step 3 of the frame), on the lumen wall and probe samples of
+// the post-insertion state: the multi-side query (max_per_sample 4) of every frame.
+void BM_ContactQueryAfterInsertion(benchmark::State& st) {
+  AfterInsertion a;
+  std::vector<Contact> contacts;
+  contacts.reserve(256);
+  for (auto _ : st) {
+    detect_contacts(a.ws.bvh, a.ws.samples_W, a.m->sys.probe_radius, a.m->sys.contact, contacts);
+    benchmark::DoNotOptimize(contacts.data());
+  }
+  st.counters["samples"] = double(a.ws.samples_W.rows());
+  st.counters["contacts"] = double(contacts.size());
+  st.counters["faces"] = double(a.ws.bvh.num_faces());
+}
+BENCHMARK(BM_ContactQueryAfterInsertion)->Unit(benchmark::kMicrosecond);
+}  // namespace
+namespace {
+// The same query on 64 sample sets, each the post-insertion samples moved by up to ±1 mm (fixed
+// pseudo-random offsets): a loop over one query lets the branch predictor learn its every branch,
+// which a frame's query, on new positions after other work, does not get.
+void BM_ContactQueryVaried(benchmark::State& st) {
+  AfterInsertion a;
+  std::vector<MatX3> sets;
+  unsigned seed = 12345;
+  auto uniform = [&seed] {
+    seed = seed * 1664525u + 1013904223u;
+    return double(seed >> 8) / double(1u << 24) * 2.0 - 1.0;
+  };
+  for (int k = 0; k < 64; ++k) {
+    MatX3 S = a.ws.samples_W;
+    for (Eigen::Index i = 0; i < S.size(); ++i) S.data()[i] += 1e-3 * uniform();
+    sets.push_back(S);
+  }
+  std::vector<Contact> contacts;
+  contacts.reserve(256);
+  size_t k = 0, found = 0;
+  for (auto _ : st) {
+    detect_contacts(a.ws.bvh, sets[k++ & 63], a.m->sys.probe_radius, a.m->sys.contact, contacts);
+    found += contacts.size();
+    benchmark::DoNotOptimize(contacts.data());
+  }
+  st.counters["contacts"] = double(found) / double(k);
+}
+BENCHMARK(BM_ContactQueryVaried)->Unit(benchmark::kMicrosecond);
 }  // namespace

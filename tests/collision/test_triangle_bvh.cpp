@@ -308,3 +308,122 @@ TEST(TriangleBvh, NormalExclusionLeavesTheDistinctSidesVisitUnchanged) {
   EXPECT_GT(skipped, queries);
   std::printf("  passed over %.1f nodes/triangles per query\n", static_cast<double>(skipped) / queries);
 }
+
+// The collision query's leaf kernel computes every triangle's squared distance with the bits of
+// closest_point_on_triangle: points in every Voronoi region of random triangles (some thin, some
+// with a collapsed edge or no area), at scales from 1e-3 to 1e2, on the AVX2 kernel and the
+// portable loop.
+TEST(TriangleBvh, LeafDistancesHaveClosestPointsBits) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (double scale : {1e-3, 1.0, 1e2}) {
+    TriangleMesh m = triangle_soup(400, rng);
+    m.V *= scale;
+    for (int t = 0; t < 400; t += 13) m.V.row(3 * t + 2) = m.V.row(3 * t + 1);  // collapsed edge
+    for (int t = 5; t < 400; t += 17)  // no area: c on the line through a and b
+      m.V.row(3 * t + 2) = (m.V.row(3 * t) + 2.0 * (m.V.row(3 * t + 1) - m.V.row(3 * t))).eval();
+    for (int t = 7; t < 400; t += 19)  // a sliver
+      m.V.row(3 * t + 2) = (0.5 * (m.V.row(3 * t) + m.V.row(3 * t + 1)) + 1e-9 * scale * m.V.row(3 * t + 2)).eval();
+    for (int leaf : {1, 5, 16}) {
+      TriangleBvh bvh;
+      bvh.build(m.V, m.F, leaf);
+      std::vector<double> simd, plain;
+      for (int q = 0; q < 200; ++q) {
+        // points around the soup, on a vertex, and in a triangle's plane
+        Vec3 p = 1.3 * scale * Vec3(u(rng), u(rng), u(rng));
+        if (q % 4 == 1) p = m.V.row((7 * q) % m.V.rows()).transpose();
+        if (q % 4 == 2) {
+          const int t = (11 * q) % 400;
+          p = (m.V.row(3 * t) + u(rng) * (m.V.row(3 * t + 1) - m.V.row(3 * t)) +
+               u(rng) * (m.V.row(3 * t + 2) - m.V.row(3 * t)))
+                  .transpose();
+        }
+        bvh.use_simd(true);
+        bvh.squared_distances(p, simd);
+        bvh.use_simd(false);
+        bvh.squared_distances(p, plain);
+        ASSERT_EQ(simd.size(), size_t(m.F.rows()));
+        for (int t = 0; t < m.F.rows(); ++t) {
+          const double ref = closest_point_on_triangle(p, m.V.row(m.F(t, 0)).transpose(), m.V.row(m.F(t, 1)).transpose(),
+                                                       m.V.row(m.F(t, 2)).transpose())
+                                 .squared_distance;
+          ASSERT_EQ(simd[size_t(t)], ref) << "scale " << scale << " leaf " << leaf << " query " << q << " triangle " << t;
+          ASSERT_EQ(plain[size_t(t)], ref);
+        }
+      }
+    }
+  }
+}
+
+// nearest_sides gives the sides of the ordered distinct-sides visit (nearest_first's hits in
+// within()'s order, each taken when its normal faces side_angle away from all taken): the same
+// hits, bit for bit, in the same order — on a tube seen from inside (the probe's case, with
+// collapsed triangles) and a soup with duplicated and collapsed triangles, for side angles below
+// and above 60° and 90°, both normal signs, 1–6 sides, leaves of 1, 4 and 16, before and after a
+// refit, with and without the AVX2 kernels.
+TEST(TriangleBvh, NearestSidesEqualsTheOrderedDistinctSidesVisit) {
+  std::mt19937 rng(78);
+  TriangleMesh tube = test::tube(0.012, 0.14, 32, 56, true, -0.06);
+  {
+    const Eigen::Index n0 = tube.F.rows();
+    tube.F.conservativeResize(n0 + 60, 3);
+    for (int t = 0; t < 60; ++t) tube.F.row(n0 + t) << tube.F(29 * t, 0), tube.F(29 * t, 0), tube.F(29 * t, 1);
+  }
+  TriangleMesh soup = triangle_soup(500, rng);
+  for (int t = 0; t < 40; ++t) soup.V.row(3 * (11 * t) + 2) = soup.V.row(3 * (11 * t));
+  {
+    const Eigen::Index n0 = soup.F.rows();
+    soup.F.conservativeResize(n0 + 30, 3);
+    for (int t = 0; t < 30; ++t) soup.F.row(n0 + t) = soup.F.row(13 * t);  // exact duplicates: ties
+  }
+  long sides = 0;
+  for (const TriangleMesh* m : std::vector<const TriangleMesh*>{&tube, &soup}) {
+    const bool is_tube = m == &tube;
+    for (int leaf : {1, 4, 16}) {
+      TriangleBvh bvh;
+      bvh.build(m->V, m->F, leaf);
+      std::uniform_real_distribution<double> u(-1.2, 1.2), ax(-0.05, 0.07), rad(-0.004, 0.004);
+      TriangleBvh::NearestQueue queue;
+      TriangleBvh::SideScratch scratch;
+      std::vector<TriangleHit> got;
+      for (int round = 0; round < 2; ++round) {
+        for (int q = 0; q < 60; ++q) {
+          const Vec3 p = is_tube ? Vec3(ax(rng), rad(rng), rad(rng)) : Vec3(u(rng), u(rng), u(rng));
+          const double reach = is_tube ? 0.015 : 0.6;
+          for (double angle : {0.5, 1.0471975511965976, 1.3, 2.0})
+            for (double sign : {1.0, -1.0})
+              for (int max_sides : {1, 2, 4, 6}) {
+                const double cs = std::cos(angle);
+                std::vector<TriangleHit> expect;
+                std::vector<Vec3> normals;
+                queue.exclude.clear();
+                bvh.nearest_first(p, reach, queue, [&](const TriangleHit& h) {
+                  const Vec3 n = sign * bvh.face_normal(h.triangle);
+                  for (const Vec3& k : normals)
+                    if (k.dot(n) >= cs) return true;
+                  expect.push_back(h);
+                  normals.push_back(n);
+                  return static_cast<int>(expect.size()) < max_sides;
+                });
+                for (bool simd : {true, false}) {
+                  bvh.use_simd(simd);
+                  bvh.nearest_sides(p, reach, max_sides, cs, sign, scratch, got);
+                  ASSERT_EQ(got.size(), expect.size())
+                      << (is_tube ? "tube" : "soup") << " leaf " << leaf << " query " << q << " angle " << angle;
+                  for (size_t k = 0; k < got.size(); ++k) {
+                    EXPECT_EQ(got[k].triangle, expect[k].triangle) << (is_tube ? "tube" : "soup") << " leaf " << leaf << " round " << round << " query " << q << " side " << k << " angle " << angle << " sign " << sign << " max " << max_sides << " simd " << simd;
+                    EXPECT_EQ(got[k].squared_distance, expect[k].squared_distance);
+                    EXPECT_EQ(got[k].point, expect[k].point);
+                    EXPECT_EQ(got[k].bary, expect[k].bary);
+                    EXPECT_EQ(got[k].region, expect[k].region);
+                  }
+                }
+                sides += static_cast<long>(expect.size());
+              }
+        }
+        bvh.refit(deform(m->V, rng, is_tube ? 0.002 : 0.2));
+      }
+    }
+  }
+  EXPECT_GT(sides, 10000);  // the visits did take sides
+}

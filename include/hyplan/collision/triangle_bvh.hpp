@@ -3,6 +3,7 @@
 /// Axis-aligned bounding-box hierarchy over a triangle mesh whose vertices move every frame:
 /// build once (the topology), refit(V) per frame in O(#V + #F), exact closest-triangle queries.
 
+#include <utility>
 #include <vector>
 
 #include "hyplan/collision/closest_point.hpp"
@@ -50,6 +51,36 @@ class TriangleBvh {
   /// smaller triangle index, whatever the tree layout. Returns false (hit untouched) if none.
   bool closest(const Vec3& p, double max_distance, TriangleHit& hit,
                BvhQueryStats* stats = nullptr) const;
+
+  /// Scratch of nearest_sides() (kept by the caller: its capacity is reused, so repeated queries
+  /// do not allocate).
+  struct SideScratch {
+    std::vector<std::pair<double, int>> leaves;  // the leaves within reach: (bound, node)
+    std::vector<double> dist;                    // per place of the leaves' order: a distance²
+    std::vector<unsigned> computed;              // per node: == current when dist holds its leaf's
+    unsigned current = 0;
+    std::vector<Vec3> normals;  // the sides taken: unit normals (face normal × sign)
+    std::vector<int> triangles;  // and triangles
+  };
+  /// The wall points a probe sample is in contact with, one per side (detect_contacts): the
+  /// closest triangle within max_distance of p, then the closest triangle none of those taken
+  /// whose normal n (face normal × sign) has n·m < cos_side with every normal m taken, and so on,
+  /// up to max_sides; `out` gets their hits in that order. These are the sides that a visit of
+  /// the hits in within()'s order (distance, then index) would take when it takes each hit that
+  /// faces that far from all it took: its k-th side is the first hit to pass the test against the
+  /// k − 1 before, the k-th answer here. Each leaf within reach is computed at most once, and only
+  /// as far as the nearest still unknown side requires (leaves by their box bound; subtrees whose
+  /// normals all fail the test, see Node, are passed over).
+  void nearest_sides(const Vec3& p, double max_distance, int max_sides, double cos_side, double sign,
+                     SideScratch& scratch, std::vector<TriangleHit>& out, BvhQueryStats* stats = nullptr) const;
+
+  /// out[t] := the squared distance from p to triangle t, for every triangle, as nearest_sides
+  /// computes them (the AVX2 kernel when on): the bits of closest_point_on_triangle's.
+  void squared_distances(const Vec3& p, std::vector<double>& out) const;
+
+  /// Use the AVX2 leaf kernels of nearest_sides when the processor has AVX2 (default true; the
+  /// results are the same bits either way).
+  void use_simd(bool on) { simd_ = on && cpu_avx2_; }
 
   /// Every triangle within max_distance of p, sorted by (distance, triangle index)
   /// (TriangleHit::nearer). `out` is cleared first (its capacity is reused).
@@ -121,12 +152,23 @@ class TriangleBvh {
   const TriangleHit* next_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const;
   void leaf_box(Node& n) const;
   bool excluded(const Node& n, const NearestQueue& queue) const;
+  // nearest_sides' leaf steps: the distances of leaf n's triangles (by place), and the smallest
+  // (d2, t) among them that passes the test against the first nk sides and comes before (bd, bt)
+  void leaf_distances(const Node& n, const Vec3& p, double* dist) const;
+  void leaf_min(const Node& n, const double* dist, const SideScratch& s, size_t nk, double cos_side, double sign,
+                double& bd, int& bt) const;
 
   MatX3 V_;
   MatX3 N_;  // unit face normals at V_
   MatX3i F_;
   std::vector<Node> nodes_;
   std::vector<int> order_;
+  // per place i of order_ (a leaf's triangles are contiguous): its triangle's vertices a, b, c
+  // and unit normal, coordinate by coordinate, and its index, in 13 rows of soa_stride_ values
+  // (the rows padded so a 4-wide load from a leaf's last place stays inside)
+  std::vector<double> soa_;
+  size_t soa_stride_ = 0;
+  bool cpu_avx2_ = false, simd_ = false;
 };
 
 /// Brute-force reference: closest triangle over all faces (same tie rule). For tests.

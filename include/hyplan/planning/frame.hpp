@@ -132,6 +132,7 @@ struct FrameWorkspace {
   TissueWorkspace tissue;
   TriangleBvh bvh;
   bool bvh_built = false;
+  Eigen::SparseMatrix<double, Eigen::RowMajor, int> wall_weights;  // the wall map's weights, by vertex (set with bvh)
   std::vector<Contact> contacts;
   VecX z_q, z_p;  // L⁻¹ P b of each side, then with the corrective right-hand side added
   /// One side's constraint rows [actuators, contacts, effectors] over the columns they touch
@@ -166,7 +167,7 @@ struct FrameWorkspace {
   // per-frame scratch kept for its capacity (no heap allocation once sizes are stable)
   MatX3 samples_W, wall_V;
   VecX xS;  // gathered or reduced values on one side's touched columns (room for all coordinates)
-  VecX wall_x, u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, qlo, qhi;
+  VecX u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, qlo, qhi;
   constraint::GsResult gs_result;
   MatX Heq, Hep;
   std::vector<constraint::RowType> types;

@@ -226,6 +226,12 @@ void HybridArm::build_projection() {
   tl_slots_.resize(static_cast<size_t>(r) * r);
   for (int b = 0; b < r; ++b)
     for (int a = 0; a < r; ++a) tl_slots_[a + r * b] = slot(a, b);
+  // per slot of A_q's pattern, its free-free entry of X (−1: none), for project()'s first pass
+  slot_src_.assign(static_cast<size_t>(q_pattern_.nonZeros()), -1);
+  for (size_t e = 0; e < nn_src_.size(); ++e) {
+    HYPLAN_DEMAND(slot_src_[static_cast<size_t>(nn_dst_[e])] < 0);  // one entry per slot
+    slot_src_[static_cast<size_t>(nn_dst_[e])] = nn_src_[e];
+  }
   // project()'s first step for the constant mass, done once
   mq_nn_.assign(static_cast<size_t>(q_pattern_.nonZeros()), 0.0);
   const double* mx = M_x_.valuePtr();
@@ -240,20 +246,28 @@ void HybridArm::project(const SpMat& X, ArmWorkspace& ws, SpMat& Q, const std::v
     HYPLAN_DEMAND(static_cast<Eigen::Index>(nn_base->size()) == Q.nonZeros());
     std::copy(nn_base->begin(), nn_base->end(), q);
   } else {
-    std::fill(q, q + Q.nonZeros(), 0.0);
-    for (size_t e = 0; e < nn_src_.size(); ++e) q[nn_dst_[e]] += x[nn_src_[e]];
+    // Q_nn = X_nn and zeros elsewhere, slot by slot (0 + x: the bits of adding into a zeroed Q)
+    const size_t nq = slot_src_.size();
+    for (size_t k = 0; k < nq; ++k) {
+      const int e = slot_src_[k];
+      q[k] = e >= 0 ? 0.0 + x[e] : 0.0;
+    }
   }
+  // (J_Bᵀ: a boundary row's k or 6 Jacobian entries contiguous)
+  ws.J_Bt = ws.J_B.transpose();
+  const int nbr = static_cast<int>(ws.J_Bt.rows());
+  const double* jbt = ws.J_Bt.data();
   for (size_t e = 0; e < bn_src_.size(); ++e) {
     const int b = bn_row_[e];
     const int c0 = b < nF3 ? 0 : k_, w = b < nF3 ? k_ : 6;
     const double v = x[bn_src_[e]];
     double* qc = q + bn_dst_[e];
-    for (int c = 0; c < w; ++c) qc[c] += ws.J_B(b, c0 + c) * v;
+    const double* jb = jbt + static_cast<size_t>(b) * nbr + c0;
+    for (int c = 0; c < w; ++c) qc[c] += jb[c] * v;
   }
   for (size_t e = 0; e < mirror_src_.size(); ++e) q[mirror_dst_[e]] = q[mirror_src_[e]];
   // Q_BB = J_Bᵀ X_BB J_B from X_BB's entries (it is sparse: a layer's nodes couple to their ring
   // neighbours only), transposed so each entry is one contiguous (k+6)-axpy: T_Bᵀ = J_Bᵀ X_BBᵀ
-  ws.J_Bt = ws.J_B.transpose();
   ws.T_Bt.setZero(r, ws.J_B.rows());
   for (size_t e = 0; e < bb_src_.size(); ++e) ws.T_Bt.col(bb_i_[e]) += x[bb_src_[e]] * ws.J_Bt.col(bb_j_[e]);
   ws.Q_BB.noalias() = ws.J_Bt * ws.T_Bt.transpose();
@@ -353,7 +367,22 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   elements_.clear(ws.blocks);
   elements_.evaluate(ws.d.data(), ws.blocks.data(), ws.forces.f.data(), ws.forces.R.data());
   elements_.write(ws.blocks.data(), ws.K_x.valuePtr());
-  ws.forces.f.noalias() -= ws.K_x * ws.d;
+  // f −= K⁺ d by rows: K⁺ and its pattern are exactly symmetric (the assembler mirrors one
+  // triangle), so row i is column i, and each f_i takes the terms −K_ij d_j in the order j of the
+  // column-wise product (Eigen's sparse × dense), accumulated in a register instead of scattered
+  {
+    const int* outer = ws.K_x.outerIndexPtr();
+    const int* inner = ws.K_x.innerIndexPtr();
+    const double* kv = ws.K_x.valuePtr();
+    const double* d = ws.d.data();
+    double* f = ws.forces.f.data();
+    const Eigen::Index n = ws.K_x.cols();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double fi = f[i];
+      for (int p = outer[i]; p < outer[i + 1]; ++p) fi -= kv[p] * d[inner[p]];
+      f[i] = fi;
+    }
+  }
   // projection (eq. 6) into the fixed pattern of A_q
   project(ws.K_x, ws, ws.K_q);
   project(ws.M_x, ws, ws.M_q, &mq_nn_);  // (M_x is constant: its free-node part is mq_nn_)

@@ -205,6 +205,7 @@ class HybridArm {
   SpMat q_pattern_;              // pattern of A_q, K_q and M_q (both triangles, ndof × ndof)
   SpMat j_pattern_;              // pattern of J
   std::vector<int> j_slots_;     // J_B(b, c) → value index in J, (k+6) per row of J_B (−1: none)
+  std::vector<int> slot_src_;                  // per slot of A_q's pattern: its free-free entry of X, or −1
   std::vector<int> nn_src_, nn_dst_;          // free-free entries of X → slot
   std::vector<int> bn_src_, bn_row_, bn_dst_;  // (B row, free column): first slot of the column run
   std::vector<int> bb_src_, bb_i_, bb_j_;     // (B, B) entries of X: value, B row, B column

@@ -52,8 +52,9 @@ struct Contact {
 /// included). @throws InputError if n < 2.
 MatX3 capsule_samples(const Vec3& p0, const Vec3& p1, int n);
 
-/// For each sample, the closest wall point within alarm_distance + radius, as at most one contact
-/// per sample, in increasing sample order. The wall is the BVH at its last refit.
+/// For each sample, the closest wall point within alarm_distance + radius — or, with
+/// max_per_sample > 1, the closest point of each wall side (TriangleBvh::nearest_sides), nearest
+/// first — in increasing sample order. The wall is the BVH at its last refit.
 /// `contacts` is cleared first; its capacity is reused (no allocation once it is large enough).
 /// @param samples  #S×3 sample centres x_i in the wall's frame [m]
 /// @param radius   r ≥ 0 [m]

@@ -110,12 +110,14 @@ void TriangleBvh::leaf_box(Node& n) const {
   const double* row = soa_.data();
   n.lo = Vec3::Constant(std::numeric_limits<double>::infinity());
   n.hi = -n.lo;
-  // the normal ball: centre the mean normal, radius the farthest normal (∞ with a zero normal)
+  // the normal ball: centre the mean normal, radius the farthest normal. The exclusion's chord
+  // test needs unit normals: a zero normal (collapsed triangle), or one that n / |n| left off unit
+  // length (a cross product in the subnormal range; found by review), makes the radius ∞
   Vec3 c = Vec3::Zero();
   bool collapsed = false;
   for (int i = n.first; i < n.first + n.count; ++i) {
     const Vec3 nt(row[9 * s + size_t(i)], row[10 * s + size_t(i)], row[11 * s + size_t(i)]);
-    collapsed = collapsed || nt.squaredNorm() == 0.0;
+    collapsed = collapsed || !(std::abs(nt.squaredNorm() - 1.0) <= 1e-14);
     c += nt;
     for (int k = 0; k < 3; ++k) {
       const Vec3 v(row[size_t(3 * k) * s + size_t(i)], row[size_t(3 * k + 1) * s + size_t(i)],

@@ -427,3 +427,42 @@ TEST(TriangleBvh, NearestSidesEqualsTheOrderedDistinctSidesVisit) {
   }
   EXPECT_GT(sides, 10000);  // the visits did take sides
 }
+
+// A triangle ~1e-80 m across: its cross product is subnormal and n / |n| is off unit length by
+// ~1e-5, which the normal balls' chord test does not allow for. Its leaf's ball is infinite now, so
+// the side it makes is found (found by review: the ball passed over a triangle that the exact test
+// takes). Both leaf layouts, every scale from where the normal is still unit to where it vanishes.
+TEST(TriangleBvh, TinyTrianglesWithOffUnitNormalsAreNotPassedOver) {
+  const double th = 0.3;
+  int off_unit = 0;
+  for (double size : {1e-79, 2e-80, 5e-80, 1e-80, 3e-81, 7e-81, 1e-81}) {
+    MatX3 V(6, 3);
+    MatX3i F(2, 3);
+    V.row(0) << 0, 0, 0;
+    V.row(1) << std::cos(th), 0, -std::sin(th);
+    V.row(2) << 0, 1, 0;
+    V.row(3) << 0, 0, -0.5;
+    V.row(4) << size, 0, -0.5;
+    V.row(5) << 0, size, -0.5;
+    F << 0, 1, 2, 3, 4, 5;
+    for (int leaf : {1, 2}) {
+      TriangleBvh bvh;
+      bvh.build(V, F, leaf);
+      const Vec3 n1 = bvh.face_normal(1), m = bvh.face_normal(0);
+      if (n1.squaredNorm() == 0.0) continue;
+      off_unit += std::abs(n1.squaredNorm() - 1.0) > 1e-14;
+      // a side angle whose cosine lies between n1·m and m·z (when they differ): the exact test
+      // keeps triangle 1
+      const double cs = 0.5 * (n1.dot(m) + m.z());
+      if (!(n1.dot(m) < cs)) continue;
+      const Vec3 p(0.0, 0.0, 0.2);
+      TriangleBvh::SideScratch scratch;
+      std::vector<TriangleHit> got;
+      bvh.nearest_sides(p, 10.0, 4, cs, 1.0, scratch, got);
+      ASSERT_EQ(got.size(), 2u) << "size " << size << " leaf " << leaf;
+      EXPECT_EQ(got[0].triangle, 0);
+      EXPECT_EQ(got[1].triangle, 1);
+    }
+  }
+  EXPECT_GT(off_unit, 0);  // the case did occur
+}

@@ -69,8 +69,10 @@ class TriangleBvh {
   /// the hits in within()'s order (distance, then index) would take when it takes each hit that
   /// faces that far from all it took: its k-th side is the first hit to pass the test against the
   /// k − 1 before, the k-th answer here. Each leaf within reach is computed at most once, and only
-  /// as far as the nearest still unknown side requires (leaves by their box bound; subtrees whose
-  /// normals all fail the test, see Node, are passed over).
+  /// as far as the nearest still unknown side requires (leaves by their box bound; leaves whose
+  /// normals all fail the test, see Node, are passed over). Each side is one pass over the leaves
+  /// within reach: the cost grows with max_sides × those leaves, fine for the few sides of a
+  /// probe (side angles of tens of degrees), slow for hundreds.
   void nearest_sides(const Vec3& p, double max_distance, int max_sides, double cos_side, double sign,
                      SideScratch& scratch, std::vector<TriangleHit>& out, BvhQueryStats* stats = nullptr) const;
 
@@ -140,7 +142,8 @@ class TriangleBvh {
     Vec3 lo, hi;
     double abs_max = 0.0;  // max |coordinate| of the box (the traversals' rounding margin)
     // the unit normals below lie within `normal_radius` of `normal_centre` (Euclidean, in R³;
-    // infinite when a triangle below has collapsed): by the triangle inequality the subtree is
+    // infinite when a triangle below has collapsed, or its normal is off unit length by more than
+    // 1e-14 — a cross product in the subnormal range): by the triangle inequality the subtree is
     // skipped when |centre − m| + radius ≤ the chord of the exclusion angle
     Vec3 normal_centre = Vec3::Zero();
     double normal_radius = 0.0;

@@ -31,6 +31,8 @@ inline ClosestPoint triangle_query(const Positions& V, const MatX3i& F, int t, c
 
 // traversal stack: median splits keep the depth ≤ log2(#F) + 1
 constexpr int kStackSize = 96;
+// closest()'s buffer for one leaf's distances (larger leaves go triangle by triangle)
+constexpr int kLeafBuffer = 64;
 
 // A lower bound of the squared distance that any triangle inside the box [lo, hi] can be *computed*
 // to have: the box distance less a margin for the rounding of the closest-point arithmetic (its
@@ -71,7 +73,11 @@ void TriangleBvh::build(ConstRef<MatX3> V, const MatX3i& F, int leaf_size) {
   // normal, coordinate by coordinate, then the index), each padded by 4 for the 4-wide kernels
   soa_stride_ = order_.size() + 4;
   soa_.assign(13 * soa_stride_, 0.0);
-  for (size_t i = 0; i < order_.size(); ++i) soa_[12 * soa_stride_ + i] = double(order_[i]);
+  place_.resize(order_.size());
+  for (size_t i = 0; i < order_.size(); ++i) {
+    soa_[12 * soa_stride_ + i] = double(order_[i]);
+    place_[size_t(order_[i])] = static_cast<int>(i);
+  }
   refit(V);
 }
 
@@ -142,8 +148,7 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
                           << V_.rows() << " vertices (the built topology), got " << V.rows());
   HYPLAN_THROW_UNLESS(V.allFinite(), "TriangleBvh::refit: expected finite vertex positions");
   V_ = V;
-  N_.resize(F_.rows(), 3);
-  // the unit normals, and the triangles in the leaves' order (rows 0–11 of soa_; build() wrote
+  // the triangles and their unit normals in the leaves' order (rows 0–11 of soa_; build() wrote
   // row 12, the indices, and the padding)
   const size_t s = soa_stride_;
   double* row = soa_.data();
@@ -153,7 +158,6 @@ void TriangleBvh::refit(ConstRef<MatX3> V) {
     const Vec3 n = (b - a).cross(c - a);
     const double len = n.norm();
     const Vec3 u = len > 0.0 ? Vec3(n / len) : Vec3::Zero();
-    N_.row(t) = u.transpose();
     for (int k = 0; k < 3; ++k) {
       row[size_t(k) * s + i] = a[k];
       row[size_t(3 + k) * s + i] = b[k];
@@ -185,7 +189,6 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
   if (nodes_.empty() || !(max_distance >= 0.0)) return false;
   double best_d2 = max_distance * max_distance;
   int best_t = -1;
-  ClosestPoint best_cp;
   // (node, its box distance computed when pushed)
   std::array<std::pair<int, double>, kStackSize> stack;
   int top = 0;
@@ -197,14 +200,28 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
     const Node& n = nodes_[size_t(id)];
     if (stats) ++stats->nodes_visited;
     if (n.left < 0) {
+      if (stats) stats->triangles_tested += n.count;
+      if (n.count <= kLeafBuffer) {
+        // the leaf's distances by the leaf kernel (closest_point_on_triangle's bits), the winner's
+        // point after the traversal
+        double dist[kLeafBuffer];
+        leaf_distances(n, p, dist);
+        for (int i = n.first; i < n.first + n.count; ++i) {
+          const int t = order_[size_t(i)];
+          const double d2 = dist[i - n.first];
+          if (d2 <= best_d2 && better(d2, t, best_d2, best_t)) {
+            best_d2 = d2;
+            best_t = t;
+          }
+        }
+        continue;
+      }
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
-        const ClosestPoint cp = triangle_query(V_, F_, t, p);
-        if (stats) ++stats->triangles_tested;
-        if (cp.squared_distance <= best_d2 && better(cp.squared_distance, t, best_d2, best_t)) {
-          best_d2 = cp.squared_distance;
+        const double d2 = triangle_query(V_, F_, t, p).squared_distance;
+        if (d2 <= best_d2 && better(d2, t, best_d2, best_t)) {
+          best_d2 = d2;
           best_t = t;
-          best_cp = cp;
         }
       }
       continue;
@@ -224,11 +241,13 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
     }
   }
   if (best_t < 0) return false;
+  const ClosestPoint cp = triangle_query(V_, F_, best_t, p);
+  HYPLAN_DEMAND(cp.squared_distance == best_d2);
   hit.triangle = best_t;
   hit.squared_distance = best_d2;
-  hit.point = best_cp.point;
-  hit.bary = best_cp.bary;
-  hit.region = best_cp.region;
+  hit.point = cp.point;
+  hit.bary = cp.bary;
+  hit.region = cp.region;
   return true;
 }
 
@@ -319,7 +338,7 @@ HYPLAN_AVX2 __m256d barycentric_sum(__m256d u, __m256d a, __m256d v, __m256d b, 
 #undef HYPLAN_AVX2
 
 // The squared distances from p of a leaf's triangles (places [first, first + count) of the
-// layout), four at a time: all
+// layout) into dist[0, count), four at a time: all
 // of closest_point_on_triangle's Voronoi regions computed, the one it takes selected without a
 // branch (its region tests are what a frame's query mispredicts most). Every product and sum is
 // that function's, in its order and unfused (this file and closest_point.cpp are compiled without
@@ -384,13 +403,13 @@ __attribute__((target("avx2"))) void leaf_distances_avx2(const double* soa, size
     const __m256d ez = _mm256_sub_pd(pz, barycentric_sum(u, az, v, bz, w, cz));
     // only the leaf's lanes: the places after it belong to other leaves, perhaps computed already
     const __m256i mine = _mm256_castpd_si256(_mm256_cmp_pd(lane, _mm256_set1_pd(double(first + count - i)), _CMP_LT_OQ));
-    _mm256_maskstore_pd(dist + i, mine, dot3(ex, ex, ey, ey, ez, ez));
+    _mm256_maskstore_pd(dist + (i - first), mine, dot3(ex, ex, ey, ey, ez, ez));
     const int odd = _mm256_movemask_pd(degenerate);
     if (odd != 0)
       for (int l = 0; l < 4; ++l)
         if ((odd & (1 << l)) && i + l < first + count) {
           const int k = i + l;
-          dist[k] = closest_point_on_triangle(p, Vec3(row[0][k], row[1][k], row[2][k]),
+          dist[k - first] = closest_point_on_triangle(p, Vec3(row[0][k], row[1][k], row[2][k]),
                                               Vec3(row[3][k], row[4][k], row[5][k]),
                                               Vec3(row[6][k], row[7][k], row[8][k]))
                         .squared_distance;
@@ -445,7 +464,7 @@ void TriangleBvh::leaf_distances(const Node& n, const Vec3& p, double* dist) con
   if (simd_) return leaf_distances_avx2(soa_.data(), soa_stride_, n.first, n.count, p, dist);
 #endif
   for (int i = n.first; i < n.first + n.count; ++i)
-    dist[i] = triangle_query(V_, F_, order_[size_t(i)], p).squared_distance;
+    dist[i - n.first] = triangle_query(V_, F_, order_[size_t(i)], p).squared_distance;
 }
 
 void TriangleBvh::leaf_min(const Node& n, const double* dist, const SideScratch& s, size_t nk, double cos_side,
@@ -459,7 +478,7 @@ void TriangleBvh::leaf_min(const Node& n, const double* dist, const SideScratch&
     const int t = order_[size_t(i)];
     bool pass = true;
     if (nk > 0) {
-      const Vec3 nt = sign * N_.row(t).transpose();
+      const Vec3 nt = sign * soa_normal(size_t(i));
       for (size_t k = 0; k < nk; ++k) pass = pass && t != s.triangles[k] && nt.dot(s.normals[k]) < cos_side;
     }
     const double d2 = dist[i];
@@ -474,7 +493,7 @@ void TriangleBvh::squared_distances(const Vec3& p, std::vector<double>& out) con
   out.assign(order_.size(), 0.0);
   std::vector<double> dist(order_.size() + 4);
   for (const Node& n : nodes_)
-    if (n.left < 0) leaf_distances(n, p, dist.data());
+    if (n.left < 0) leaf_distances(n, p, dist.data() + n.first);
   for (size_t i = 0; i < order_.size(); ++i) out[size_t(order_[i])] = dist[i];
 }
 
@@ -528,7 +547,7 @@ void TriangleBvh::nearest_sides(const Vec3& p, double max_distance, int max_side
       const Node& n = nodes_[size_t(id)];
       if (ball_excluded(n.normal_centre, n.normal_radius, s.normals.data(), nk, chord, sign)) continue;
       if (s.computed[size_t(id)] != s.current) {
-        leaf_distances(n, p, s.dist.data());
+        leaf_distances(n, p, s.dist.data() + n.first);
         s.computed[size_t(id)] = s.current;
         if (stats) stats->triangles_tested += n.count;
       }
@@ -589,7 +608,7 @@ const TriangleHit* TriangleBvh::next_nearest(const Vec3& p, double max_distance,
       for (int i = n.first; i < n.first + n.count; ++i) {
         const int t = order_[size_t(i)];
         if (!queue.exclude.empty()) {
-          const Vec3 nt = queue.normal_sign * N_.row(t).transpose();
+          const Vec3 nt = queue.normal_sign * soa_normal(size_t(i));
           bool excluded = false;
           for (const Vec3& m : queue.exclude) excluded = excluded || nt.dot(m) >= queue.exclude_cos;
           if (excluded) {

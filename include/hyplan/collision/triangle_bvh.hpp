@@ -128,7 +128,7 @@ class TriangleBvh {
   /// Unit face normal (V_j − V_i) × (V_k − V_i) / ‖·‖ at the current positions (zero if
   /// degenerate); computed by build/refit.
   Vec3 face_normal(int triangle) const {
-    return N_.row(triangle).transpose();
+    return soa_normal(size_t(place_[size_t(triangle)]));
   }
 
   int num_faces() const { return static_cast<int>(F_.rows()); }
@@ -162,7 +162,6 @@ class TriangleBvh {
                 double& bd, int& bt) const;
 
   MatX3 V_;
-  MatX3 N_;  // unit face normals at V_
   MatX3i F_;
   std::vector<Node> nodes_;
   std::vector<int> order_;
@@ -171,6 +170,10 @@ class TriangleBvh {
   // (the rows padded so a 4-wide load from a leaf's last place stays inside)
   std::vector<double> soa_;
   size_t soa_stride_ = 0;
+  std::vector<int> place_;  // per triangle, its place in order_
+  Vec3 soa_normal(size_t i) const {
+    return Vec3(soa_[9 * soa_stride_ + i], soa_[10 * soa_stride_ + i], soa_[11 * soa_stride_ + i]);
+  }
   bool cpu_avx2_ = false, simd_ = false;
 };
 

@@ -31,7 +31,7 @@ inline ClosestPoint triangle_query(const Positions& V, const MatX3i& F, int t, c
 
 // traversal stack: median splits keep the depth ≤ log2(#F) + 1
 constexpr int kStackSize = 96;
-// closest()'s buffer for one leaf's distances (larger leaves go triangle by triangle)
+// closest()'s buffer of leaf distances (larger leaves go in parts of this many)
 constexpr int kLeafBuffer = 64;
 
 // A lower bound of the squared distance that any triangle inside the box [lo, hi] can be *computed*
@@ -201,27 +201,19 @@ bool TriangleBvh::closest(const Vec3& p, double max_distance, TriangleHit& hit,
     if (stats) ++stats->nodes_visited;
     if (n.left < 0) {
       if (stats) stats->triangles_tested += n.count;
-      if (n.count <= kLeafBuffer) {
-        // the leaf's distances by the leaf kernel (closest_point_on_triangle's bits), the winner's
-        // point after the traversal
-        double dist[kLeafBuffer];
-        leaf_distances(n, p, dist);
-        for (int i = n.first; i < n.first + n.count; ++i) {
+      // the leaf's distances by the leaf kernel (closest_point_on_triangle's bits), up to
+      // kLeafBuffer places at a time; the winner's point after the traversal
+      double dist[kLeafBuffer];
+      for (int first = n.first; first < n.first + n.count; first += kLeafBuffer) {
+        const int count = std::min(kLeafBuffer, n.first + n.count - first);
+        leaf_distances(first, count, p, dist);
+        for (int i = first; i < first + count; ++i) {
           const int t = order_[size_t(i)];
-          const double d2 = dist[i - n.first];
+          const double d2 = dist[i - first];
           if (d2 <= best_d2 && better(d2, t, best_d2, best_t)) {
             best_d2 = d2;
             best_t = t;
           }
-        }
-        continue;
-      }
-      for (int i = n.first; i < n.first + n.count; ++i) {
-        const int t = order_[size_t(i)];
-        const double d2 = triangle_query(V_, F_, t, p).squared_distance;
-        if (d2 <= best_d2 && better(d2, t, best_d2, best_t)) {
-          best_d2 = d2;
-          best_t = t;
         }
       }
       continue;
@@ -337,9 +329,9 @@ HYPLAN_AVX2 __m256d barycentric_sum(__m256d u, __m256d a, __m256d v, __m256d b, 
 }
 #undef HYPLAN_AVX2
 
-// The squared distances from p of a leaf's triangles (places [first, first + count) of the
-// layout) into dist[0, count), four at a time: all
-// of closest_point_on_triangle's Voronoi regions computed, the one it takes selected without a
+// The squared distances from p of the triangles at places [first, first + count) of the layout
+// (a leaf's, or part of one) into dist[0, count), four at a time: all of
+// closest_point_on_triangle's Voronoi regions computed, the one it takes selected without a
 // branch (its region tests are what a frame's query mispredicts most). Every product and sum is
 // that function's, in its order and unfused (this file and closest_point.cpp are compiled without
 // contraction), so each distance has its bits; the triangles it treats as degenerate (a collapsed
@@ -459,12 +451,11 @@ __attribute__((target("avx2"))) void leaf_min_avx2(const double* soa, size_t str
 #endif
 }  // namespace
 
-void TriangleBvh::leaf_distances(const Node& n, const Vec3& p, double* dist) const {
+void TriangleBvh::leaf_distances(int first, int count, const Vec3& p, double* dist) const {
 #if defined(__x86_64__) || defined(_M_X64)
-  if (simd_) return leaf_distances_avx2(soa_.data(), soa_stride_, n.first, n.count, p, dist);
+  if (simd_) return leaf_distances_avx2(soa_.data(), soa_stride_, first, count, p, dist);
 #endif
-  for (int i = n.first; i < n.first + n.count; ++i)
-    dist[i - n.first] = triangle_query(V_, F_, order_[size_t(i)], p).squared_distance;
+  for (int i = first; i < first + count; ++i) dist[i - first] = triangle_query(V_, F_, order_[size_t(i)], p).squared_distance;
 }
 
 void TriangleBvh::leaf_min(const Node& n, const double* dist, const SideScratch& s, size_t nk, double cos_side,
@@ -493,7 +484,7 @@ void TriangleBvh::squared_distances(const Vec3& p, std::vector<double>& out) con
   out.assign(order_.size(), 0.0);
   std::vector<double> dist(order_.size() + 4);
   for (const Node& n : nodes_)
-    if (n.left < 0) leaf_distances(n, p, dist.data() + n.first);
+    if (n.left < 0) leaf_distances(n.first, n.count, p, dist.data() + n.first);
   for (size_t i = 0; i < order_.size(); ++i) out[size_t(order_[i])] = dist[i];
 }
 
@@ -547,7 +538,7 @@ void TriangleBvh::nearest_sides(const Vec3& p, double max_distance, int max_side
       const Node& n = nodes_[size_t(id)];
       if (ball_excluded(n.normal_centre, n.normal_radius, s.normals.data(), nk, chord, sign)) continue;
       if (s.computed[size_t(id)] != s.current) {
-        leaf_distances(n, p, s.dist.data() + n.first);
+        leaf_distances(n.first, n.count, p, s.dist.data() + n.first);
         s.computed[size_t(id)] = s.current;
         if (stats) stats->triangles_tested += n.count;
       }

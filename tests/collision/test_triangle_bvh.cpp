@@ -87,7 +87,7 @@ TEST(TriangleBvh, EqualsBruteForceBeforeAndAfterRefit) {
                                       triangle_soup(500, rng), test::tube(0.5, 2.0, 24, 30)};
   meshes[3].V.col(0).array() -= 1.0;
   for (const TriangleMesh& m : meshes) {
-    for (int leaf : {1, 4}) {
+    for (int leaf : {1, 4, 100}) {  // 100: leaves larger than closest()'s 64-place buffer
       TriangleBvh bvh;
       bvh.build(m.V, m.F, leaf);
       for (double dmax : {std::numeric_limits<double>::infinity(), 0.2})

@@ -155,9 +155,10 @@ class TriangleBvh {
   const TriangleHit* next_nearest(const Vec3& p, double max_distance, NearestQueue& queue) const;
   void leaf_box(Node& n) const;
   bool excluded(const Node& n, const NearestQueue& queue) const;
-  // nearest_sides' leaf steps: the distances of leaf n's triangles (by place), and the smallest
-  // (d2, t) among them that passes the test against the first nk sides and comes before (bd, bt)
-  void leaf_distances(const Node& n, const Vec3& p, double* dist) const;
+  // the queries' leaf steps: dist[0, count) := the distances of the triangles at places
+  // [first, first + count), and the smallest (d2, t) among leaf n's (dist by place) that passes the
+  // test against the first nk sides and comes before (bd, bt)
+  void leaf_distances(int first, int count, const Vec3& p, double* dist) const;
   void leaf_min(const Node& n, const double* dist, const SideScratch& s, size_t nk, double cos_side, double sign,
                 double& bd, int& bt) const;
 

@@ -133,7 +133,9 @@ void add_bench(CLI::App& app) {
     const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     nlohmann::json j;
     j["scene"] = a->scene;
-    j["frames"] = static_cast<int>(frame.v.size());
+    j["frames"] = static_cast<int>(frame.v.size());  // the frames the plan kept (timed)
+    // every frame tried, the step control's rejected ones too (each assembles the tissue once)
+    j["frames_tried"] = tissue_factorizations + tissue_skipped;
     j["arm_dofs"] = m->arm->num_dofs();
     j["cylinder_nodes"] = m->arm->cylinder().num_nodes();
     j["grid_nodes"] = m->tissue->num_nodes();

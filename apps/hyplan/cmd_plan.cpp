@@ -36,13 +36,6 @@ void write_text_atomically(const std::filesystem::path& path, const std::string&
   std::filesystem::rename(tmp, path);
 }
 
-int plan_exit_code(const PlanReport& r) {
-  if (!r.complete) return kExitInterrupted;
-  if (r.failed > 0) return kExitFailed;
-  if (r.unreachable > 0) return kExitSomeUnreachable;
-  return kExitOk;
-}
-
 void add_plan(CLI::App& app) {
   struct Args {
     std::string scene, out = "hyplan_out";
@@ -83,19 +76,24 @@ void add_plan(CLI::App& app) {
       };
     }
     const PlanSettings ps = scene::plan_settings(sc);
-    const PlanModelFactory factory = [&](double bed) {
-      return scene::build_plan_model(sc, assets, bed);
-    };
+    const PlanModelFactory factory = scene::plan_model_factory(sc, assets);
     const PlanReport rep = run_biopsy_plan(factory, ps, opt);
     if (vtk) vtk->finish();
     write_final_configurations(std::filesystem::path(a->out), factory, rep);
     write_text_atomically(std::filesystem::path(a->out) / "report.json",
                           report_to_json(rep, a->scene));
-    if (!a->quiet)
-      std::cerr << "hyplan: " << rep.reached << " reached, " << rep.unreachable << " unreachable, "
-                << rep.failed << " failed; report " << (std::filesystem::path(a->out) / "report.json").string()
-                << "\n";
-    exit_code = plan_exit_code(rep);
+    if (!a->quiet) {
+      std::cerr << "hyplan:";
+      const char* sep = " ";
+      for (const auto& [word, n] : rep.counts)
+        if (n > 0) {
+          std::cerr << sep << n << " " << word;
+          sep = ", ";
+        }
+      std::cerr << " (plan " << rep.status << ", exit " << rep.exit_code << "); report "
+                << (std::filesystem::path(a->out) / "report.json").string() << "\n";
+    }
+    exit_code = rep.exit_code;
   });
 }
 

@@ -105,8 +105,7 @@ void add_sweep(CLI::App& app) {
               std::cerr << "hyplan: [variant " << i << "] " << s << "\n";
             };
           const PlanSettings ps = scene::plan_settings(specs[i]);
-          reports[i] = run_biopsy_plan(
-              [&](double bed) { return scene::build_plan_model(specs[i], assets, bed); }, ps, opt);
+          reports[i] = run_biopsy_plan(scene::plan_model_factory(specs[i], assets), ps, opt);
           const std::filesystem::path d = std::filesystem::path(a->out) / ("variant_" + std::to_string(i));
           std::filesystem::create_directories(d);
           write_text_atomically(d / "report.json", report_to_json(reports[i], a->scene));
@@ -119,7 +118,7 @@ void add_sweep(CLI::App& app) {
     for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
     for (auto& t : pool) t.join();
     nlohmann::json summary;
-    summary["format"] = 1;
+    summary["format"] = 2;
     summary["scene"] = a->scene;
     nlohmann::json params = nlohmann::json::array();
     for (const auto& d : dims) params.push_back(d.first);
@@ -136,20 +135,21 @@ void add_sweep(CLI::App& app) {
       } else {
         const PlanReport& r = reports[i];
         v["complete"] = r.complete;
-        v["reached"] = r.reached;
-        v["unreachable"] = r.unreachable;
-        v["failed"] = r.failed;
+        v["status"] = r.status;
+        if (!r.cause.empty()) v["cause"] = r.cause;
+        v["by_status"] = r.counts;
         nlohmann::json ts = nlohmann::json::array();
         for (const TargetReport& t : r.targets)
           ts.push_back({{"name", t.name},
-                        {"status", t.status},
+                        {"status", to_string(t.status)},
                         {"alignment_error_m", t.alignment_error},
                         {"miss_distance_m", t.needle.miss_distance},
                         {"bed_height_m", t.bed_height},
+                        {"contact_force_N", t.alignment.final_contact_force},
                         {"max_contact_force_sum_N", t.max_contact_force_sum}});
         v["targets"] = ts;
-        v["exit_code"] = plan_exit_code(r);
-        code = worse(code, plan_exit_code(r));
+        v["exit_code"] = r.exit_code;
+        code = worse(code, r.exit_code);
       }
       vs.push_back(v);
     }
@@ -164,7 +164,7 @@ void add_sweep(CLI::App& app) {
           std::string s;
           for (const auto& o : variants[i]) s += (s.empty() ? "" : " ") + o;
           return s;
-        }() << "): " << (errors[i].empty() ? std::to_string(reports[i].reached) + "/" + std::to_string(reports[i].targets.size()) + " reached" : "error: " + errors[i]) << "\n";
+        }() << "): " << (errors[i].empty() ? std::to_string(reports[i].counts.count("reached") ? reports[i].counts.at("reached") : 0) + "/" + std::to_string(reports[i].targets.size()) + " reached" : "error: " + errors[i]) << "\n";
     exit_code = code;
   });
 }

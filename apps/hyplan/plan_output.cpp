@@ -163,7 +163,7 @@ void write_final_configurations(const std::filesystem::path& dir, const PlanMode
     if (!t.final_state) continue;
     const double bed = rep.nominal_bed_height + t.bed_height;
     auto& m = models[bed];
-    if (!m) m = factory(bed);
+    if (!m) m = factory(bed, ModelVariant{});
     write_triangle_mesh(dir / ("final_" + folder(t.name) + ".glb"), scene_mesh(*m, *t.final_state));
   }
 }

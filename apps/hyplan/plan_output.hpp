@@ -38,6 +38,5 @@ void write_final_configurations(const std::filesystem::path& dir, const PlanMode
 
 const std::atomic<bool>* install_sigint_handler();
 void write_text_atomically(const std::filesystem::path& path, const std::string& text);
-int plan_exit_code(const PlanReport& r);
 
 }  // namespace hyplan::cli

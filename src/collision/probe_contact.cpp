@@ -17,6 +17,27 @@ MatX3 capsule_samples(const Vec3& p0, const Vec3& p1, int n) {
   return S;
 }
 
+namespace {
+// The contact's normal and gap from its closest wall point c.p_wall: on the triangle's face, the
+// face normal n and the plane gap n·(x − p) − r; on an edge or a vertex (ContactOptions::
+// edge_normals), the direction from p to x (signed by the face's side) and the distance ±‖x − p‖ − r,
+// the gradient and value of the distance to the triangle — the face plane's gap there would count
+// the plane beyond the triangle's edge, which the probe does not touch.
+void set_normal_gap(const Vec3& x, const Vec3& face_normal, TriangleRegion region, double radius,
+                    const ContactOptions& opts, Contact& c) {
+  const Vec3 d = x - c.p_wall;
+  const double dn = d.norm();
+  if (opts.edge_normals && region != TriangleRegion::kFace && dn > 1e-12 * (1.0 + radius)) {
+    const double side = face_normal.dot(d) < 0 ? -1.0 : 1.0;
+    c.normal = side * d / dn;
+    c.gap = side * dn - radius;
+    return;
+  }
+  c.normal = face_normal;
+  c.gap = face_normal.dot(d) - radius;
+}
+}  // namespace
+
 void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double radius,
                      const ContactOptions& opts, std::vector<Contact>& contacts) {
   HYPLAN_THROW_UNLESS(std::isfinite(radius) && radius >= 0.0,
@@ -44,8 +65,7 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
         c.triangle = h.triangle;
         c.bary = h.bary;
         c.p_wall = h.point;
-        c.normal = sign * wall.face_normal(h.triangle);
-        c.gap = c.normal.dot(x - h.point) - radius;
+        set_normal_gap(x, sign * wall.face_normal(h.triangle), h.region, radius, opts, c);
         contacts.push_back(c);
       }
       continue;
@@ -57,8 +77,7 @@ void detect_contacts(const TriangleBvh& wall, ConstRef<MatX3> samples, double ra
     c.triangle = hit.triangle;
     c.bary = hit.bary;
     c.p_wall = hit.point;
-    c.normal = sign * wall.face_normal(hit.triangle);
-    c.gap = c.normal.dot(x - hit.point) - radius;
+    set_normal_gap(x, sign * wall.face_normal(hit.triangle), hit.region, radius, opts, c);
     contacts.push_back(c);
   }
   if (!opts.one_contact_per_triangle || contacts.size() < 2) return;

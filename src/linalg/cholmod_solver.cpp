@@ -353,9 +353,12 @@ struct CholmodSolver::Impl {
   template <class MY>
   void keep_reached(const MY& Y, Ref<MatX> G) {
     const int nr = static_cast<int>(reached.size());
-    C.resize(n, Y.cols());  // same size every frame: no allocation
-    for (int a = 0; a < nr; ++a) C.row(a) = Y.row(reached[a]);
-    gram(C.topRows(nr), G);
+    const Eigen::Index nc = Y.cols();
+    // grown, never shrunk: frames whose right-hand sides vary in number allocate only for a new
+    // largest one (gram_rhs_* read the top-left nr × nc block)
+    if (C.rows() != n || C.cols() < nc) C.resize(n, std::max<Eigen::Index>(nc, C.rows() == n ? C.cols() : 0));
+    for (int a = 0; a < nr; ++a) C.row(a).head(nc) = Y.row(reached[a]);
+    gram(C.topLeftCorner(nr, nc), G);
   }
   VecX g_tmp;   // gram_rhs_* scratch
   std::vector<int> prows;  // inverse_gram_rows: the given rows in the factor's order
@@ -763,8 +766,9 @@ void CholmodSolver::inverse_gram_rows(const std::vector<int>& rows, ConstRef<Mat
   for (size_t i = 0; i < rows.size(); ++i) m.prows[i] = m.pinv[rows[i]];
   m.sn.reach(m.prows.data(), static_cast<int>(m.prows.size()), m.reached);
   const Impl::SolveSet set = m.solve_set(nc);
-  MatX& Y = *set.Bp;
-  Y.resize(n, nc);
+  MatX& Yfull = *set.Bp;
+  if (Yfull.rows() != n || Yfull.cols() < nc) Yfull.resize(n, nc);  // (grown, never shrunk here)
+  auto Y = Yfull.leftCols(nc);
   for (int r : m.reached) Y.row(r).setZero();
   for (size_t i = 0; i < rows.size(); ++i) Y.row(m.prows[i]) += Bs.row(static_cast<Eigen::Index>(i));
   m.sn.forward_reached(Y);

@@ -429,7 +429,9 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
   for (int j = 0; j < 6; ++j)
     for (int i = 0; i < 6; ++i) mq[tl_slots_[k_ + i + r * (k_ + j)]] += ws.M_probe(i, j);
   // eq. 7, entry by entry on the common pattern
-  const double c1 = 1.0 + h * alpha, c2 = h * beta + h * h;
+  // (static frames, ws.inertia 0: the mass and damping terms on the joints' own block only)
+  const double mu = ws.inertia;
+  const double c1 = 1.0 + h * alpha, c2 = mu * h * beta + h * h;
   ws.u.resize(k_ + 6 + s.v_n.size());
   s.velocity(ws.u);
   ws.y_x = ws.forces.f + f_gravity_x_;
@@ -447,11 +449,22 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
     double* av = ws.A.valuePtr();
     const double* u = ws.u.data();
     double* b = ws.b.data();
-    for (Eigen::Index j = 0; j < n; ++j) {
-      const double mj = h * alpha * u[j], kj = c2 * u[j];
-      for (int p = outer[j]; p < outer[j + 1]; ++p) {
-        av[p] = c1 * mq[p] + c2 * kq[p];
-        b[inner[p]] -= mq[p] * mj + kq[p] * kj;
+    if (mu == 1.0) {
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const double mj = h * alpha * u[j], kj = c2 * u[j];
+        for (int p = outer[j]; p < outer[j + 1]; ++p) {
+          av[p] = c1 * mq[p] + c2 * kq[p];
+          b[inner[p]] -= mq[p] * mj + kq[p] * kj;
+        }
+      }
+    } else {
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const double mj = h * alpha * u[j], kj = c2 * u[j];
+        for (int p = outer[j]; p < outer[j + 1]; ++p) {
+          const double w = j < k_ && inner[p] < k_ ? 1.0 : mu;
+          av[p] = w * c1 * mq[p] + c2 * kq[p];
+          b[inner[p]] -= w * mq[p] * mj + kq[p] * kj;
+        }
       }
     }
   }

@@ -169,7 +169,8 @@ void Tissue::rotation_part(const TissueState& s, TissueWorkspace& ws) const {
 }
 
 bool Tissue::holds_factor(const TissueWorkspace& ws, double h) const {
-  return ws.factored_for == id_ && ws.h_factored == h && ws.chol.holds_factor(ws.factor_id);
+  return ws.factored_for == id_ && ws.h_factored == h && ws.inertia_factored == ws.inertia &&
+         ws.chol.holds_factor(ws.factor_id);
 }
 
 void Tissue::remember_state(const TissueState& s, TissueWorkspace& ws) const {
@@ -192,7 +193,8 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   rotation_part(s, ws);  // ws.f: the rotation part of the forces so far
   ws.h = h;
   const double alpha = params_.fem.damping.mass, beta = params_.fem.damping.stiffness;
-  const double c1 = 1 + h * alpha, c2 = h * beta + h * h;
+  const double mu = ws.inertia;  // 1: backward Euler; 0: static frames
+  const double c1 = mu * (1 + h * alpha), c2 = mu * h * beta + h * h;
   // One pass over the columns of the common pattern of K_p, M_p and A_p (column j's entries K_ij
   // add K_ij w_j to (K w)_i): K_p's values from the accumulator, A = c₁ M + c₂ K, f = f_rot − K d, and
   // b = h f − hα M v − c₂ K v = h f_rot − K (h d + c₂ v) − M (hα v).
@@ -226,7 +228,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   ws.turn = std::isnan(min_trace) ? min_trace : std::acos(std::clamp(0.5 * (min_trace - 1), -1.0, 1.0));
   if (refresh) ws.factored_for = 0;  // A is overwritten below: no longer the factored matrix
   for (int j = 0; j < n; ++j) {
-    const double dj = d[j], wj = h * dj + c2 * v[j], uj = h * alpha * v[j];
+    const double dj = d[j], wj = h * dj + c2 * v[j], uj = mu * h * alpha * v[j];
     for (int p = outer[j]; p < outer[j + 1]; ++p) {
       const int i = inner[p];
       const double k = kv[p] = acc[src[p]];
@@ -254,6 +256,7 @@ StatusReport Tissue::assemble(const TissueState& s, double h, TissueWorkspace& w
   }
   ws.z_b_factor = ws.chol.factor_id();
   ws.h_factored = h;
+  ws.inertia_factored = mu;
   ws.factored_for = id_;
   ws.factor_id = ws.chol.factor_id();
   ws.R_factored = ws.R;

@@ -1,31 +1,40 @@
 #include "hyplan/planning/biopsy_plan.hpp"
 
-#include <nlopt.hpp>
-
 #include <algorithm>
-#include <chrono>
-#include <cstdio>
-#include <cstdlib>
-#include <sstream>
 #include <cmath>
-#include <nlohmann/json.hpp>
+#include <deque>
+#include <limits>
+#include <sstream>
 
 #include "hyplan/core/check.hpp"
 #include "hyplan/core/se3.hpp"
-#include "hyplan/version.hpp"
+#include "plan_steps.hpp"
 
 namespace hyplan {
 
-namespace {
-using Clock = std::chrono::steady_clock;
-
-bool interrupted(const PlanOptions& o) { return o.interrupt && o.interrupt->load(); }
+namespace detail {
 
 SE3 patient_to_world(double bed, const SE3& X_P) {
   SE3 X = X_P;
   X.translation().z() += bed;
   return X;
 }
+
+void set_target_identity(const PlanTarget& t, TargetReport& r) {
+  r.name = t.name;
+  r.center_P = t.center_P;
+  r.center_image = t.center_image;
+  r.image_frame = t.image_frame;
+  r.radius = t.radius;
+}
+
+}  // namespace detail
+
+using detail::Clock;
+using detail::interrupted;
+using detail::patient_to_world;
+
+namespace {
 
 // The minimal rotation taking unit a onto unit b.
 Mat3 min_rotation(const Vec3& a, const Vec3& b) {
@@ -58,9 +67,10 @@ bool advance(Vec3& p, Vec3& z, const Vec3& p_target, const Vec3& z_target, doubl
   return dn <= step && angle <= step_angle;
 }
 
-
-void record(StepReport& r, const FrameReport& f, double ms) {
+// an accepted frame's statistics
+void record(StepReport& r, const FrameReport& f, const VecX& q) {
   r.frames += 1;
+  r.final_contact_force = f.contact_force_sum;
   r.max_contact_force_sum = std::max(r.max_contact_force_sum, f.contact_force_sum);
   r.max_contacts = std::max<double>(r.max_contacts, f.num_contacts);
   r.mean_constraints += (f.num_actuators + f.num_contacts + f.num_effector_rows - r.mean_constraints) / r.frames;
@@ -68,12 +78,154 @@ void record(StepReport& r, const FrameReport& f, double ms) {
   r.pivots += f.pivots;
   r.tissue_factorizations += f.tissue_factorized ? 1 : 0;
   r.solver_statuses[f.solver_status] += 1;
-  r.frame_ms.push_back(ms);
+  r.relaxed_frames += f.penetration_relaxed > 0 ? 1 : 0;
+  r.joints.push_back(q);
 }
 
-double max_joint_speed(const CoupledState& s) {
-  return s.arm.qd_r.size() ? s.arm.qd_r.cwiseAbs().maxCoeff() : 0.0;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+
+std::string mm(double metres) {
+  std::ostringstream o;
+  o.precision(3);
+  o << metres * 1e3 << " mm";
+  return o.str();
+}
+
+// "At rest" over a window of accepted frames: the largest joint step, tip and target motion.
+class RestWindow {
+ public:
+  RestWindow(const PlanSettings& s) : s_(s) {}
+  void add(double joint_step, double tip_step, double target_step) {
+    w_.push_back({joint_step, tip_step, target_step});
+    if (static_cast<int>(w_.size()) > s_.rest_frames) w_.pop_front();
+  }
+  bool at_rest() const {
+    if (static_cast<int>(w_.size()) < s_.rest_frames) return false;
+    for (const auto& m : w_)
+      if (!(m[0] <= s_.rest_velocity_tol * s_.h && m[1] <= s_.rest_tip_step && m[2] <= s_.rest_target_step))
+        return false;
+    return true;
+  }
+  void report(StepReport& r) const {
+    r.rest_joint_step = r.rest_tip_step = r.rest_target_step = 0;
+    for (const auto& m : w_) {
+      r.rest_joint_step = std::max(r.rest_joint_step, m[0]);
+      r.rest_tip_step = std::max(r.rest_tip_step, m[1]);
+      r.rest_target_step = std::max(r.rest_target_step, m[2]);
+    }
+  }
+
+ private:
+  const PlanSettings& s_;
+  std::deque<std::array<double, 3>> w_;
+};
+
+// The step control of the frames that aim at a standing goal (the alignment; the insertion at
+// its last waypoint), docs/design.md "the alignment": a trust region on the joint step. A frame is
+// tried from the current state with the joint step bounded by `radius`; it is kept when its merit
+// (the QPCC's objective at the state it reached, without the solver's regularization) is no worse
+// than that of holding the joints — the QPCC's prediction for the joints held, when holding keeps
+// the force cap, else the frame's own prediction: the cap forces the move — and it leaves the wall
+// at most max_penetration inside the probe; otherwise the state is restored and the bound halved.
+// After a kept frame the bound halves when the step reversed the last one (an overshoot: the
+// frames would alternate about the answer) or the prediction was poor, and doubles, up to
+// max_joint_step, after a good prediction at the bound. An infeasible frame is tried again with
+// the full step (feasibility first); at min_joint_step a frame is kept as it comes.
+class StepControl {
+ public:
+  StepControl(const PlanSettings& s, const EffectorTask& task, double force_weight, double motion_weight,
+              VecX q_ref)
+      : s_(s), task_(task), wF_(force_weight), wq_(motion_weight), q_ref_(std::move(q_ref)),
+        radius_(s.max_joint_step) {}
+
+  double merit(double err, double force, const VecX& q) const {
+    return err * err + wF_ * wF_ * force * force + wq_ * wq_ * (q - q_ref_).squaredNorm();
+  }
+  /// The current merit (call once before the first frame, from the state's own figures).
+  void start(double err, double force, const VecX& q) { M_cur_ = merit(err, force, q); }
+  double current() const { return M_cur_; }
+
+  enum class Outcome { kept, retry, infeasible, failed };
+  struct Frame {
+    FrameReport report;
+    double err = 0;   ///< ‖δ_e‖ (the task rows) at the state reached
+    double step = 0;  ///< the largest joint step [rad]
+    double penetration = 0;
+  };
+
+  /// One frame from `state` (restored when the frame is not kept). `where` names it in causes.
+  Outcome frame(const PlanModel& m, FrameSettings& fs, CoupledState& state, FrameWorkspace& ws, StepReport& r,
+                Frame& out, const std::string& where) {
+    saved_ = state;
+    fs.max_joint_step = radius_;
+    const auto t0 = Clock::now();
+    out.report = step_frame(m.sys, state, fs, task_, ws);
+    r.frame_ms.push_back(ms_since(t0));
+    const FrameReport& f = out.report;
+    if (!f.status.ok()) {
+      state = saved_;
+      if (f.status.status == NumericStatus::infeasible && radius_ < s_.max_joint_step) {
+        radius_ = s_.max_joint_step;  // feasibility first: the full joint step, under the cap
+        ++r.restoration_frames;
+        return Outcome::retry;
+      }
+      if (f.status.status == NumericStatus::max_iterations && radius_ > s_.min_joint_step) {
+        radius_ = std::max(s_.min_joint_step, 0.5 * radius_);  // a smaller step for the QP
+        ++r.rejected_frames;
+        return Outcome::retry;
+      }
+      r.cause = where + ": " + f.status.cause;
+      return f.status.status == NumericStatus::infeasible ? Outcome::infeasible : Outcome::failed;
+    }
+    effector_rows(m.sys, state, task_, de_, Hq_, Hp_);
+    const int rows = effector_error_rows(task_);
+    out.err = de_.head(rows).norm();
+    const double M_new = merit(out.err, f.contact_force_sum, state.arm.q_r);
+    out.step = (state.arm.q_r - saved_.arm.q_r).cwiseAbs().maxCoeff();
+    out.penetration = std::max(0.0, -contact_min_gap(m.sys, state, ws));
+    const double pred = merit(f.effector_error_predicted, f.contact_force_sum, ws.qpcc_result.delta_a);
+    const bool hold_ok = f.hold_predicted && f.contact_force_sum_hold <= s_.force_max;
+    const double hold = hold_ok ? merit(f.effector_error_hold, f.contact_force_sum_hold, saved_.arm.q_r) : pred;
+    const double ref = std::max(M_cur_, hold);
+    const bool worse = M_new > ref * (1 + 1e-12) || out.penetration > s_.max_penetration;
+    if (worse && radius_ > s_.min_joint_step) {
+      state = saved_;
+      radius_ = std::max(s_.min_joint_step, 0.5 * std::min(radius_, out.step));
+      ++r.rejected_frames;
+      return Outcome::retry;
+    }
+    const double rho = ref > pred ? (ref - M_new) / (ref - pred) : 1.0;
+    const VecX dq = state.arm.q_r - saved_.arm.q_r;
+    const bool reversal = last_step_.size() == dq.size() && dq.dot(last_step_) < -0.5 * dq.norm() * last_step_.norm();
+    last_step_ = dq;
+    if (reversal)
+      radius_ = std::max(s_.min_joint_step, 0.5 * out.step);
+    else if (rho < 0.25)
+      radius_ = std::max(s_.min_joint_step, 0.5 * radius_);
+    else if (rho > 0.75 && out.step >= 0.9 * radius_)
+      radius_ = std::min(s_.max_joint_step, 2 * radius_);
+    if (!hold_ok && M_new > M_cur_) ++r.restoration_frames;  // a move the force cap forced
+    M_cur_ = M_new;
+    return Outcome::kept;
+  }
+  /// The state before the last frame (its start).
+  const CoupledState& before() const { return saved_; }
+
+ private:
+  const PlanSettings& s_;
+  const EffectorTask& task_;
+  double wF_, wq_;
+  VecX q_ref_;
+  double radius_;
+  double M_cur_ = 0;
+  VecX last_step_;
+  CoupledState saved_;
+  VecX de_;
+  MatX Hq_, Hp_;
+};
+
 }  // namespace
 
 FrameSettings inverse_frame_settings(const PlanModel& m, const PlanSettings& s) {
@@ -87,8 +239,28 @@ FrameSettings inverse_frame_settings(const PlanModel& m, const PlanSettings& s) 
   f.force_max = s.force_max;
   f.force_min = s.force_min;
   f.epsilon = s.epsilon;
-  f.joint_motion_weight = s.joint_motion_weight;
+  f.energy_about_previous = true;
   return f;
+}
+
+FrameSettings alignment_frame_settings(const PlanModel& m, const PlanSettings& s, const VecX& q_inserted) {
+  // the paper's energy term is left to the insertion: the joint-motion rows regularize the arm
+  // here, and a proximal term on top would only slow the frames down
+  FrameSettings fs = inverse_frame_settings(m, s);
+  fs.epsilon = 0.0;
+  fs.joint_reference = q_inserted;
+  fs.joint_motion_weight = s.motion_weight;
+  fs.force_weight = s.force_weight;
+  return fs;
+}
+
+EffectorTask alignment_task(const PlanModel& m, const PlanSettings& s, int target) {
+  EffectorTask task;
+  task.kind = EffectorTask::Kind::needle_line;
+  task.target = &m.targets[static_cast<size_t>(target)].map;
+  task.depth_min = s.depth_min;
+  task.depth_max = s.depth_max;
+  return task;
 }
 
 StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState& state,
@@ -106,14 +278,23 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
   Vec3 gp = X0.translation(), gz = X0.linear().col(2);
   size_t wp = 0;
   bool at_last = false;
-  const FrameSettings fs = inverse_frame_settings(m, s);
+  // below the tip-pose task, the least joint motion from the start: with a soft cylinder many
+  // arm poses hold the probe tip where the task wants it (the cylinder bends the other way), and
+  // without a secondary objective the arm would wander among them and never come to rest
+  FrameSettings fs = inverse_frame_settings(m, s);
+  fs.joint_reference = state.arm.q_r;
+  fs.joint_motion_weight = s.motion_weight;
   EffectorTask task;
   task.kind = EffectorTask::Kind::tip_pose;
   task.w_rot = s.w_rot;
-  r.status = "frame_cap";
+  RestWindow rest(s);
+  Vec3 tip_prev = X0.translation();
+  std::unique_ptr<StepControl> control;
+  r.status = StepStatus::frame_cap;
   for (int frame = 0; frame < s.insertion_frame_cap; ++frame) {
     if (interrupted(o)) {
-      r.status = "interrupted";
+      r.status = StepStatus::interrupted;
+      r.cause = "interrupted at insertion frame " + std::to_string(frame);
       break;
     }
     // the goal moves from waypoint to waypoint by at most (step, step angle) per frame; its roll
@@ -125,26 +306,63 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
     const SE3 X_tip = arm.X_W_tip(state.arm);
     task.X_W_goal.linear() = min_rotation(X_tip.linear().col(2), gz) * X_tip.linear();
     task.X_W_goal.translation() = gp;
-    const auto t0 = Clock::now();
-    const FrameReport f = step_frame(m.sys, state, fs, task, ws);
-    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    if (!f.status.ok()) {
-      r.status = "failed";
-      r.cause = "insertion frame " + std::to_string(frame) + ": " + f.status.cause;
-      break;
+    const VecX q_before = state.arm.q_r;
+    FrameReport f;
+    double pen = 0;
+    if (!at_last) {
+      fs.max_joint_step = s.max_joint_step;
+      const auto t0 = Clock::now();
+      f = step_frame(m.sys, state, fs, task, ws);
+      r.frame_ms.push_back(ms_since(t0));
+      if (!f.status.ok()) {
+        r.status = f.status.status == NumericStatus::infeasible ? StepStatus::infeasible : StepStatus::failed;
+        r.cause = "insertion frame " + std::to_string(frame) + ": " + f.status.cause;
+        break;
+      }
+      pen = std::max(0.0, -contact_min_gap(m.sys, state, ws));
+    } else {
+      // at the last waypoint the goal stands still: the alignment's step control (StepControl),
+      // so the arm comes to rest there instead of circling it (slowly, with a soft cylinder)
+      if (!control) {
+        control = std::make_unique<StepControl>(s, task, 0.0, s.motion_weight, fs.joint_reference);
+        VecX de;
+        MatX Hq, Hp;
+        effector_rows(m.sys, state, task, de, Hq, Hp);
+        control->start(de.norm(), 0.0, state.arm.q_r);
+      }
+      StepControl::Frame fr;
+      const auto outcome = control->frame(m, fs, state, ws, r, fr, "insertion frame " + std::to_string(frame));
+      if (outcome == StepControl::Outcome::retry) continue;
+      if (outcome != StepControl::Outcome::kept) {
+        r.status = outcome == StepControl::Outcome::infeasible ? StepStatus::infeasible : StepStatus::failed;
+        break;
+      }
+      f = fr.report;
+      pen = fr.penetration;
     }
-    record(r, f, ms);
+    record(r, f, state.arm.q_r);
+    r.max_penetration = std::max(r.max_penetration, pen);
     if (observe && o.observer) o.observer("insertion", frame, m, state, f);
     const SE3 X = arm.X_W_tip(state.arm);
     r.final_error = (X.translation() - wp_p.back()).norm();
     r.final_angle_error = std::atan2(X.linear().col(2).cross(wp_z.back()).norm(),
                                      X.linear().col(2).dot(wp_z.back()));
+    rest.add((state.arm.q_r - q_before).cwiseAbs().maxCoeff(), (X.translation() - tip_prev).norm(), 0.0);
+    tip_prev = X.translation();
     if (at_last && r.final_error <= s.insertion_tolerance &&
-        r.final_angle_error <= s.insertion_tolerance_angle &&
-        max_joint_speed(state) <= s.rest_velocity_tol) {
-      r.status = "converged";
+        r.final_angle_error <= s.insertion_tolerance_angle && rest.at_rest()) {
+      r.status = StepStatus::converged;
       break;
     }
+  }
+  rest.report(r);
+  if (r.status == StepStatus::frame_cap) {
+    std::ostringstream why;
+    why << "the insertion did not come to rest at the last waypoint within " << s.insertion_frame_cap
+        << " frames: tip " << mm(r.final_error) << " and " << r.final_angle_error
+        << " rad from it (tolerance " << mm(s.insertion_tolerance) << ", "
+        << s.insertion_tolerance_angle << " rad)";
+    r.cause = why.str();
   }
   return r;
 }
@@ -152,79 +370,114 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
 StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, CoupledState& state,
                          FrameWorkspace& ws, const PlanOptions& o, bool observe) {
   StepReport r;
-  const FrameSettings fs = inverse_frame_settings(m, s);
-  EffectorTask task;
-  task.kind = EffectorTask::Kind::needle_line;
-  task.target = &m.targets[target].map;
-  task.preferred_depth = 0.5 * m.arm->params().probe.needle_max_depth;
-  r.status = "frame_cap";
+  const PlanTarget& tg = m.targets[static_cast<size_t>(target)];
+  // the frames: needle-line task, then the force row and the joint-motion rows from the
+  // inserted pose (PlanSettings)
+  const VecX q_ins = state.arm.q_r;
+  FrameSettings fs = alignment_frame_settings(m, s, q_ins);
+  const EffectorTask task = alignment_task(m, s, target);
   VecX de;
   MatX Hq, Hp;
   effector_rows(m.sys, state, task, de, Hq, Hp);
   r.final_error = de.head(3).norm();
+  r.final_contact_force = state.lambda_c.size() ? state.lambda_c.sum() : 0.0;
   // the probe must stay in the rectum: withdrawal of the tip along the inserted axis
   HYPLAN_THROW_UNLESS(!s.waypoints_P.empty(), "planning.insertion_waypoints: expected at least one");
   const SE3 X_in = patient_to_world(m.bed_height, s.waypoints_P.back());
-  auto withdrawal = [&] {
-    return X_in.linear().col(2).dot(X_in.translation() - m.arm->X_W_tip(state.arm).translation());
-  };
+  auto tip_of = [&](const CoupledState& st) -> Vec3 { return m.arm->X_W_tip(st.arm).translation(); };
+  auto withdrawal = [&] { return X_in.linear().col(2).dot(X_in.translation() - tip_of(state)); };
   r.max_withdrawal = withdrawal();
-  int held = 0;
-  for (int frame = 0; frame < s.alignment_frame_cap; ++frame) {
+  StepControl control(s, task, s.force_weight, s.motion_weight, q_ins);
+  control.start(r.final_error, r.final_contact_force, q_ins);
+  double M_best = control.current();
+  int since_best = 0;
+  RestWindow rest(s);
+  StepControl::Frame fr;
+  r.status = StepStatus::frame_cap;
+  for (int tried = 0; tried < s.alignment_frame_cap; ++tried) {
     if (interrupted(o)) {
-      r.status = "interrupted";
+      r.status = StepStatus::interrupted;
+      r.cause = "interrupted at alignment frame " + std::to_string(r.frames);
       break;
     }
-    const auto t0 = Clock::now();
-    const FrameReport f = step_frame(m.sys, state, fs, task, ws);
-    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    if (!f.status.ok()) {
-      r.status = "failed";
-      r.cause = "alignment frame " + std::to_string(frame) + ": " + f.status.cause;
+    const auto outcome = control.frame(m, fs, state, ws, r, fr, "alignment frame " + std::to_string(r.frames));
+    if (outcome == StepControl::Outcome::retry) continue;
+    if (outcome != StepControl::Outcome::kept) {
+      r.status = outcome == StepControl::Outcome::infeasible ? StepStatus::infeasible : StepStatus::failed;
       break;
     }
-    record(r, f, ms);
-    if (observe && o.observer) o.observer(m.targets[target].name, frame, m, state, f);
-    effector_rows(m.sys, state, task, de, Hq, Hp);
-    r.final_error = de.head(3).norm();
+    const FrameReport& f = fr.report;
+    const CoupledState& saved = control.before();
+    const double err = fr.err, step = fr.step, pen = fr.penetration;
+    record(r, f, state.arm.q_r);
+    r.max_penetration = std::max(r.max_penetration, pen);
+    r.final_error = err;
+    if (observe && o.observer) o.observer(tg.name, r.frames - 1, m, state, f);
     const double back = withdrawal();
     r.max_withdrawal = std::max(r.max_withdrawal, back);
     if (back > s.max_withdrawal) {
       std::ostringstream why;
-      why << "alignment frame " << frame << ": the probe tip withdrew " << back * 1e3
-          << " mm from the inserted pose (planning.max_withdrawal " << s.max_withdrawal * 1e3
-          << " mm): the needle would not start inside the rectum";
-      r.status = "withdrawn";
+      why << "alignment frame " << r.frames - 1 << ": the probe tip withdrew " << mm(back)
+          << " from the inserted pose (planning.max_withdrawal " << mm(s.max_withdrawal)
+          << "): the needle would not start inside the rectum";
+      r.status = StepStatus::withdrawn;
       r.cause = why.str();
       break;
     }
-    // converged: within tolerance and at rest, or within tolerance for 10 frames in a row (the
-    // arm can keep moving in the null space of the rank-2 needle task: depth and roll are free)
-    held = r.final_error <= s.alignment_tolerance ? held + 1 : 0;
-    if (r.final_error <= s.alignment_tolerance &&
-        (max_joint_speed(state) <= s.rest_velocity_tol || held >= 10)) {
-      r.status = "converged";
+    rest.add(step, (tip_of(state) - tip_of(saved)).norm(),
+             (tg.map.apply(state.tissue.p) - tg.map.apply(saved.tissue.p)).norm());
+    if (rest.at_rest()) {
+      if (r.final_error <= s.alignment_tolerance) {
+        r.status = StepStatus::converged;
+      } else {
+        std::ostringstream why;
+        why << "at rest " << mm(r.final_error) << " from the needle line (tolerance "
+            << mm(s.alignment_tolerance) << "), contact force " << f.contact_force_sum << " N of "
+            << s.force_max << " N";
+        r.status = StepStatus::stalled;
+        r.cause = why.str();
+      }
       break;
     }
+    if (control.current() < M_best * (1 - 1e-9)) {
+      M_best = control.current();
+      since_best = 0;
+    } else if (++since_best >= s.stall_frames) {
+      std::ostringstream why;
+      why << "no progress for " << s.stall_frames << " frames without coming to rest: "
+          << mm(r.final_error) << " from the needle line, tip moving "
+          << mm((tip_of(state) - tip_of(saved)).norm()) << " per frame";
+      r.status = StepStatus::cycle;
+      r.cause = why.str();
+      break;
+    }
+  }
+  rest.report(r);
+  if (r.status == StepStatus::frame_cap) {
+    std::ostringstream why;
+    why << "the alignment did not come to rest within " << s.alignment_frame_cap << " frames ("
+        << r.frames << " accepted): " << mm(r.final_error) << " from the needle line";
+    r.cause = why.str();
   }
   return r;
 }
 
-NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& state) {
+NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& state,
+                          const Vec3& offset_W) {
   NeedleReport n;
   const ProbeParams& pr = m.arm->params().probe;
   const Mat3 R = state.arm.q_WP.toRotationMatrix();
   n.origin_W = state.arm.p_WP + R * pr.needle_origin_P;
   n.direction_W = R * pr.needle_dir_P;
-  const Vec3 t = m.targets[target].map.apply(state.tissue.p);
+  const Vec3 t = m.targets[static_cast<size_t>(target)].map.apply(state.tissue.p) + offset_W;
   const double D = pr.needle_max_depth;
   const double s = std::clamp(n.direction_W.dot(t - n.origin_W), 0.0, D);
   n.depth = s;
   n.miss_distance = (n.origin_W + s * n.direction_W - t).norm();
-  n.hit = n.miss_distance <= m.targets[target].radius;
+  n.hit = n.miss_distance <= m.targets[static_cast<size_t>(target)].radius;
   if (m.prostate_surface >= 0) {
     // first crossing of the (deformed) prostate surface along the segment (Möller-Trumbore)
-    const MappedSurface& ps = m.surfaces[m.prostate_surface];
+    const MappedSurface& ps = m.surfaces[static_cast<size_t>(m.prostate_surface)];
     const VecX x = ps.map.apply(state.tissue.p);
     double best = std::numeric_limits<double>::infinity();
     for (Eigen::Index f = 0; f < ps.mesh_P.F.rows(); ++f) {
@@ -251,64 +504,79 @@ NeedleReport shoot_needle(const PlanModel& m, int target, const CoupledState& st
   return n;
 }
 
+TargetStatus target_status(const StepReport& ins, const StepReport& al, const NeedleReport& needle) {
+  if (ins.status == StepStatus::interrupted || al.status == StepStatus::interrupted)
+    return TargetStatus::interrupted;
+  if (ins.status == StepStatus::failed || al.status == StepStatus::failed) return TargetStatus::failed;
+  if (ins.status != StepStatus::converged) return TargetStatus::insertion_failed;
+  if (al.status == StepStatus::infeasible) return TargetStatus::unreachable;
+  if (al.status == StepStatus::withdrawn) return TargetStatus::withdrawn;
+  if (!needle.hit) return TargetStatus::missed;
+  return al.status == StepStatus::converged ? TargetStatus::reached : TargetStatus::hit_not_converged;
+}
+
+namespace detail {
+
 namespace {
-// An insertion that ended at its frame cap did not settle at the last waypoint within the
-// tolerances. The alignment still runs (a soft cylinder may end 1.2° off the axis and reach every
-// target); an insertion that stopped short is caught by the withdrawal rule at the alignment's
-// first frame, and the target's cause then names the insertion too.
-std::string insertion_shortfall(const StepReport& ins) {
-  if (ins.status == "converged") return {};
-  std::ostringstream o;
-  o << "the insertion did not reach the last waypoint (" << ins.status << " after " << ins.frames
-    << " frames, tip " << ins.final_error * 1e3 << " mm and " << ins.final_angle_error
-    << " rad from it)";
-  return o.str();
-}
-
-// After the shot: reached when the needle hits, unreachable otherwise; a probe withdrawn from
-// the rectum while aligning is unreachable whatever the needle does (it would start outside).
-void set_needle_status(TargetReport& t) {
-  const std::string ins = insertion_shortfall(t.insertion);
-  if (t.alignment.status == "withdrawn") {
-    t.needle.hit = false;  // a needle from a withdrawn tip does not count, wherever it points
-    t.status = "unreachable";
-    t.cause = ins.empty() ? t.alignment.cause : ins + "; then " + t.alignment.cause;
-    return;
+// The target's figures after its alignment and shot.
+void finish_target(const PlanModel& m, const PlanSettings& s, int ti, const CoupledState& st,
+                   TargetReport& t) {
+  t.alignment_error = t.alignment.final_error;
+  const bool aligned = t.alignment.status != StepStatus::not_run && t.alignment.status != StepStatus::failed &&
+                       t.alignment.status != StepStatus::interrupted;
+  if (aligned) {
+    t.needle = shoot_needle(m, ti, st);
+    // a needle from a withdrawn tip does not count, wherever it points
+    if (t.alignment.status == StepStatus::withdrawn) t.needle.hit = false;
+    t.joint_angles = st.arm.q_r;
+    t.final_state = st;
   }
-  t.status = t.needle.hit ? "reached" : "unreachable";
-  if (!t.needle.hit && !ins.empty()) t.cause = ins;
+  t.status = target_status(t.insertion, t.alignment, t.needle);
+  t.max_contact_force_sum = std::max(t.insertion.max_contact_force_sum, t.alignment.max_contact_force_sum);
+  t.force_margin = s.force_max - t.alignment.final_contact_force;
+  t.lesion_margin = aligned ? t.radius - t.needle.miss_distance : -t.alignment.final_error;
+  // the cause names what stopped it
+  const StepReport& why = t.insertion.status != StepStatus::converged ? t.insertion : t.alignment;
+  t.cause.clear();
+  switch (t.status) {
+    case TargetStatus::reached: break;
+    case TargetStatus::missed: {
+      std::ostringstream o;
+      o << "the needle misses the lesion by " << mm(t.needle.miss_distance - t.radius) << " ("
+        << mm(t.needle.miss_distance) << " from its centre at depth " << mm(t.needle.depth) << ")";
+      if (t.alignment.status != StepStatus::converged) o << "; alignment " << to_string(t.alignment.status) << ": " << t.alignment.cause;
+      t.cause = o.str();
+      break;
+    }
+    case TargetStatus::hit_not_converged:
+      t.cause = "the needle hits (" + mm(t.needle.miss_distance) + " from the centre) but the alignment " +
+                to_string(t.alignment.status) + ": " + t.alignment.cause;
+      break;
+    default: t.cause = why.cause; break;
+  }
 }
+}  // namespace
 
-// Insertion + alignment + shot of one target at one bed height (fresh model, deterministic).
 TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings& s, int target,
                             double bed, const PlanOptions& o) {
   TargetReport t;
-  const std::unique_ptr<PlanModel> m = factory(bed);
+  const std::unique_ptr<PlanModel> m = factory(bed, ModelVariant{});
+  set_target_identity(m->targets[static_cast<size_t>(target)], t);
+  t.bed_height = bed - s.bed_height;
   CoupledState st = initial_coupled_state(m->sys);
   FrameWorkspace ws = make_frame_workspace(m->sys);
   t.insertion = run_insertion(*m, s, st, ws, o, false);
-  if (t.insertion.status == "failed" || t.insertion.status == "interrupted") {
-    t.status = t.insertion.status == "failed" ? "failed" : "interrupted";
-    t.cause = t.insertion.cause;
-    return t;
+  if (t.insertion.status == StepStatus::converged) {
+    // a fresh workspace for the alignment, as the nominal run gives each target (with a tangent
+    // refresh angle the kept tissue factor would otherwise carry over from the insertion)
+    FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
+    t.alignment = run_alignment(*m, s, target, st, tws, o, false);
   }
-  // a fresh workspace for the alignment, as the nominal run gives each target (with a tangent
-  // refresh angle the kept tissue factor would otherwise carry over from the insertion)
-  FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
-  t.alignment = run_alignment(*m, s, target, st, tws, o, false);
-  t.alignment_error = t.alignment.final_error;
-  if (t.alignment.status == "failed" || t.alignment.status == "interrupted") {
-    t.status = t.alignment.status == "failed" ? "failed" : "interrupted";
-    t.cause = t.alignment.cause;
-    return t;
-  }
-  t.needle = shoot_needle(*m, target, st);
-  t.joint_angles = st.arm.q_r;
-  set_needle_status(t);
-  t.final_state = st;
+  finish_target(*m, s, target, st, t);
   return t;
 }
-}  // namespace
+
+}  // namespace detail
 
 PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& s,
                            const PlanOptions& o) {
@@ -316,7 +584,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   PlanReport rep;
   rep.force_limit = s.force_max;
   rep.nominal_bed_height = s.bed_height;
-  const std::unique_ptr<PlanModel> m = factory(s.bed_height);
+  const std::unique_ptr<PlanModel> m = factory(s.bed_height, ModelVariant{});
   CoupledState st0 = initial_coupled_state(m->sys);
   FrameWorkspace ws = make_frame_workspace(m->sys);
   if (o.progress) o.progress("step 1: insertion");
@@ -325,244 +593,58 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   // of the insertion kept while they run)
   ws = make_frame_workspace(m->sys, ws);
   if (o.progress)
-    o.progress("  insertion " + rep.insertion.status + " after " + std::to_string(rep.insertion.frames) +
-               " frames, tip error " + std::to_string(rep.insertion.final_error * 1e3) + " mm");
-  const bool insertion_ok = rep.insertion.status != "failed" && rep.insertion.status != "interrupted";
+    o.progress("  insertion " + std::string(to_string(rep.insertion.status)) + " after " +
+               std::to_string(rep.insertion.frames) + " frames, tip " + mm(rep.insertion.final_error) +
+               " from the last waypoint" + (rep.insertion.cause.empty() ? "" : " (" + rep.insertion.cause + ")"));
+  if (rep.insertion.status == StepStatus::interrupted) rep.status = "interrupted";
+  else if (rep.insertion.status != StepStatus::converged) {
+    rep.status = "insertion_failed";
+    rep.cause = rep.insertion.cause;
+  }
   for (size_t ti = 0; ti < m->targets.size(); ++ti) {
     TargetReport t;
-    t.name = m->targets[ti].name;
-    t.center_P = m->targets[ti].center_P;
-    t.center_image = m->targets[ti].center_image;
-    t.image_frame = m->targets[ti].image_frame;
-    t.radius = m->targets[ti].radius;
+    detail::set_target_identity(m->targets[ti], t);
     t.insertion = rep.insertion;
-    if (interrupted(o) || rep.insertion.status == "interrupted") {
-      rep.complete = false;
-      break;
-    }
-    if (!insertion_ok) {
-      t.status = "failed";
-      t.cause = rep.insertion.cause;
+    if (interrupted(o) || rep.status == "interrupted") {
+      t.status = TargetStatus::interrupted;
+      t.cause = "not planned: the plan was interrupted";
       rep.targets.push_back(t);
       continue;
     }
     if (o.progress) o.progress("step 2-3: target " + t.name);
-    {
-      CoupledState st = st0;
+    CoupledState st = st0;
+    if (rep.insertion.status == StepStatus::converged || rep.insertion.status == StepStatus::frame_cap) {
+      // (after an insertion that stopped at its frame cap the alignment still runs, so the
+      // report says where the needle would go; the target's status says insertion_failed)
       FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
       t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
-      t.alignment_error = t.alignment.final_error;
-      if (t.alignment.status == "interrupted") {
-        rep.complete = false;
-        break;
-      }
-      if (t.alignment.status == "failed") {
-        t.status = "failed";
-        t.cause = t.alignment.cause;
-      } else {
-        t.needle = shoot_needle(*m, static_cast<int>(ti), st);
-        t.joint_angles = st.arm.q_r;
-        set_needle_status(t);
-        t.final_state = st;
-      }
     }
-    // bed-height search for a target missed at the nominal height (GN_DIRECT_L: deterministic)
-    if (t.status == "unreachable" && s.bed_search && s.bed_height_max > s.bed_height_min) {
+    detail::finish_target(*m, s, static_cast<int>(ti), st, t);
+    // the bed-height search for a target not reached at the nominal height
+    const bool searchable = t.status != TargetStatus::reached && t.status != TargetStatus::failed &&
+                            t.status != TargetStatus::interrupted;
+    if (searchable && s.bed_search && s.bed_height_max > s.bed_height_min && !interrupted(o)) {
       if (o.progress)
-        o.progress("  " + t.name + " unreachable at the nominal height (" +
-                   (t.cause.empty() ? "needle miss " + std::to_string(t.needle.miss_distance * 1e3) + " mm"
-                                    : t.cause) +
+        o.progress("  " + t.name + " " + to_string(t.status) + " at the nominal height (" + t.cause +
                    "): searching the bed height");
-      std::map<double, TargetReport> cache;
-      cache[s.bed_height] = t;
-      std::optional<double> best_hit;
-      nlopt::opt opt(nlopt::GN_DIRECT_L, 1);
-      opt.set_lower_bounds(std::vector<double>{s.bed_height_min});
-      opt.set_upper_bounds(std::vector<double>{s.bed_height_max});
-      opt.set_maxeval(s.bed_search_evaluations);
-      struct Ctx {
-        const PlanModelFactory* factory;
-        const PlanSettings* s;
-        int target;
-        const PlanOptions* o;
-        std::map<double, TargetReport>* cache;
-        std::optional<double>* best_hit;
-        nlopt::opt* opt;
-        std::vector<BedEvaluation>* evals;
-      };
-      std::vector<BedEvaluation> evals;
-      Ctx ctx{&factory, &s, static_cast<int>(ti), &o, &cache, &best_hit, &opt, &evals};
-      auto objective = [](unsigned, const double* x, double*, void* data) -> double {
-        Ctx& c = *static_cast<Ctx*>(data);
-        const double bed = x[0];
-        auto it = c.cache->find(bed);
-        if (it == c.cache->end())
-          it = c.cache->emplace(bed, plan_target_at(*c.factory, *c.s, c.target, bed, *c.o)).first;
-        const TargetReport& r = it->second;
-        const double val = (r.status == "failed" || r.status == "interrupted" ||
-                            r.alignment.status == "withdrawn")
-                               ? 1.0
-                               : r.alignment_error + r.needle.miss_distance * (r.needle.hit ? 0.0 : 1.0) +
-                                     1e-3 * std::abs(bed - c.s->bed_height);
-        c.evals->push_back({bed - c.s->bed_height, val, r.alignment_error, r.needle.hit});
-        if (r.status == "reached" && (!*c.best_hit || std::abs(bed - c.s->bed_height) < std::abs(**c.best_hit - c.s->bed_height)))
-          *c.best_hit = bed;
-        if (r.status == "reached" || (c.o->interrupt && c.o->interrupt->load())) c.opt->force_stop();
-        return val;
-      };
-      opt.set_min_objective(objective, &ctx);
-      std::vector<double> x{s.bed_height};
-      double fval = 0;
-      try {
-        opt.optimize(x, fval);
-      } catch (const nlopt::forced_stop&) {
-      } catch (const std::exception&) {
-      }
-      const std::vector<BedEvaluation> search = evals;
-      if (best_hit) {
-        t = cache[*best_hit];
-        t.name = m->targets[ti].name;
-        t.center_P = m->targets[ti].center_P;
-        t.center_image = m->targets[ti].center_image;
-        t.image_frame = m->targets[ti].image_frame;
-        t.radius = m->targets[ti].radius;
-      }
-      t.bed_search = search;
-      t.bed_height = (best_hit ? *best_hit : s.bed_height) - s.bed_height;
-      if (interrupted(o)) {
-        rep.complete = false;
-        rep.targets.push_back(t);
-        break;
-      }
+      t = detail::search_bed_height(factory, s, static_cast<int>(ti), t, o);
     }
-    t.max_contact_force_sum = std::max(t.insertion.max_contact_force_sum, t.alignment.max_contact_force_sum);
+    if (t.status == TargetStatus::interrupted || interrupted(o)) rep.status = "interrupted";
     if (o.progress)
-      o.progress("  " + t.name + ": " + t.status + ", alignment error " +
-                 std::to_string(t.alignment_error * 1e3) + " mm, bed " + std::to_string(t.bed_height * 1e3) + " mm" +
-                 (t.cause.empty() ? std::string() : " (" + t.cause + ")"));
+      o.progress("  " + t.name + ": " + to_string(t.status) + ", alignment error " + mm(t.alignment_error) +
+                 ", bed " + mm(t.bed_height) + ", contact force " + std::to_string(t.alignment.final_contact_force) +
+                 " N" + (t.cause.empty() ? std::string() : " (" + t.cause + ")"));
     rep.targets.push_back(t);
   }
-  if (rep.targets.size() < m->targets.size()) rep.complete = false;
-  for (const TargetReport& t : rep.targets) {
-    rep.reached += t.status == "reached";
-    rep.unreachable += t.status == "unreachable";
-    rep.failed += t.status == "failed";
+  if (s.robustness.enabled && rep.status != "interrupted") {
+    if (o.progress) o.progress("robustness certificate");
+    detail::certify_plan(factory, s, rep, o);
+    if (interrupted(o)) rep.status = "interrupted";
   }
+  rep.complete = rep.status != "interrupted";
+  summarize(rep);
   rep.wall_seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   return rep;
-}
-
-namespace {
-using nlohmann::json;
-
-json vec(const VecX& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v(i));
-  return a;
-}
-json vec3(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
-
-json step_json(const StepReport& s) {
-  json j;
-  j["status"] = s.status;
-  if (!s.cause.empty()) j["cause"] = s.cause;
-  j["frames"] = s.frames;
-  j["final_error_m"] = s.final_error;
-  j["final_angle_error_rad"] = s.final_angle_error;
-  j["max_contact_force_sum_N"] = s.max_contact_force_sum;
-  j["max_contacts"] = s.max_contacts;
-  j["max_withdrawal_m"] = s.max_withdrawal;
-  j["mean_constraints"] = s.mean_constraints;
-  j["qp_iterations"] = s.qp_iterations;
-  j["pivots"] = s.pivots;
-  j["tissue_factorizations"] = s.tissue_factorizations;
-  j["solver_statuses"] = s.solver_statuses;
-  return j;
-}
-
-void stats(const std::vector<double>& v, json& out) {
-  if (v.empty()) return;
-  std::vector<double> s = v;
-  std::sort(s.begin(), s.end());
-  double sum = 0;
-  for (double x : s) sum += x;
-  out["frames"] = s.size();
-  out["median_frame_ms"] = s[s.size() / 2];
-  out["p90_frame_ms"] = s[std::min(s.size() - 1, static_cast<size_t>(0.9 * s.size()))];
-  out["mean_frame_ms"] = sum / s.size();
-  out["max_frame_ms"] = s.back();
-}
-}  // namespace
-
-std::string report_to_json(const PlanReport& r, const std::string& scene_path, bool with_timing) {
-  json j;
-  j["format"] = 1;
-  j["hyplan_version"] = kVersion;
-  j["scene"] = scene_path;
-  j["complete"] = r.complete;
-  j["force_limit_N"] = r.force_limit;
-  j["nominal_bed_height_m"] = r.nominal_bed_height;
-  j["insertion"] = step_json(r.insertion);
-  json targets = json::array();
-  double mean_constraints = 0;
-  int total_frames = r.insertion.frames;
-  mean_constraints += r.insertion.mean_constraints * r.insertion.frames;
-  for (const TargetReport& t : r.targets) {
-    json o;
-    o["name"] = t.name;
-    o["status"] = t.status;
-    if (!t.cause.empty()) o["cause"] = t.cause;
-    o["center_P_m"] = vec3(t.center_P);
-    o["center_image"] = vec3(t.center_image);
-    o["image_frame"] = t.image_frame;
-    o["radius_m"] = t.radius;
-    o["alignment_error_m"] = t.alignment_error;
-    o["needle_hit"] = t.needle.hit;
-    o["miss_distance_m"] = t.needle.miss_distance;
-    o["depth_m"] = t.needle.depth;
-    o["entry_point_m"] = t.needle.entry_P ? vec3(*t.needle.entry_P) : json(nullptr);
-    o["bed_height_m"] = t.bed_height;
-    o["joint_angles_rad"] = vec(t.joint_angles);
-    o["max_contact_force_sum_N"] = t.max_contact_force_sum;
-    o["force_limit_N"] = r.force_limit;
-    json steps;
-    steps["insertion"] = step_json(t.insertion);
-    steps["alignment"] = step_json(t.alignment);
-    steps["needle"] = {{"hit", t.needle.hit},
-                       {"miss_distance_m", t.needle.miss_distance},
-                       {"depth_m", t.needle.depth},
-                       {"origin_W_m", vec3(t.needle.origin_W)},
-                       {"direction_W", vec3(t.needle.direction_W)},
-                       {"entry_point_m", t.needle.entry_P ? vec3(*t.needle.entry_P) : json(nullptr)}};
-    o["steps"] = steps;
-    json bs = json::array();
-    for (const BedEvaluation& e : t.bed_search)
-      bs.push_back({{"bed_height_m", e.bed_height},
-                    {"objective", e.objective},
-                    {"alignment_error_m", e.alignment_error},
-                    {"needle_hit", e.hit}});
-    o["bed_search"] = bs;
-    targets.push_back(o);
-    total_frames += t.alignment.frames;
-    mean_constraints += t.alignment.mean_constraints * t.alignment.frames;
-  }
-  j["targets"] = targets;
-  j["totals"] = {{"targets", r.targets.size()},
-                 {"reached", r.reached},
-                 {"unreachable", r.unreachable},
-                 {"failed", r.failed},
-                 {"frames", total_frames},
-                 {"mean_constraints", total_frames ? mean_constraints / total_frames : 0.0}};
-  if (with_timing) {
-    json timing;
-    std::vector<double> all = r.insertion.frame_ms;
-    for (const TargetReport& t : r.targets)
-      all.insert(all.end(), t.alignment.frame_ms.begin(), t.alignment.frame_ms.end());
-    stats(all, timing);
-    timing["wall_s"] = r.wall_seconds;
-    j["timing"] = timing;
-  }
-  return j.dump(2) + "\n";
 }
 
 }  // namespace hyplan

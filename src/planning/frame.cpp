@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -164,22 +165,27 @@ void side_compliance(CholmodSolver& chol, const FrameWorkspace::SideRows& r, Fra
   cw.path = FrameWorkspace::Compliance::none;
   if (ns == 0 || nr == 0) return;
   cw.path = ns <= nr ? FrameWorkspace::Compliance::columns : FrameWorkspace::Compliance::rows_path;
+  // (E, Z, ZH and G live in buffers of m × m values, the most any of them needs with m rows
+  // (ns ≤ nr ≤ m on the columns path), grown with m and never shrunk: which path a side takes,
+  // and its sizes, change with the contact set from frame to frame even when m does not)
+  const size_t room = static_cast<size_t>(m) * static_cast<size_t>(m);
+  for (std::vector<double>* v : {&cw.e_buf, &cw.z_buf, &cw.zh_buf, &cw.g_buf})
+    if (v->size() < room) v->resize(room);
   if (ns <= nr) {
-    cw.E.setIdentity(ns, ns);
-    cw.Z.resize(ns, ns);
-    chol.inverse_gram_rows(r.cols, cw.E, cw.Z);
-    cw.ZH.resize(ns, m);  // Z H_Sᵀ
-    cw.ZH.noalias() = cw.Z * H.transpose();
-    cw.Wside.noalias() = H * cw.ZH;
+    Eigen::Map<MatX> E(cw.e_buf.data(), ns, ns), Z(cw.z_buf.data(), ns, ns), ZH(cw.zh_buf.data(), ns, m);
+    E.setIdentity();
+    chol.inverse_gram_rows(r.cols, E, Z);
+    ZH.noalias() = Z * H.transpose();  // Z H_Sᵀ
+    cw.Wside.noalias() = H * ZH;
   } else {
-    const size_t room = r.pos.size() * static_cast<size_t>(m);
-    if (cw.ht.size() < room) cw.ht.resize(room);
+    const size_t ht_room = r.pos.size() * static_cast<size_t>(m);
+    if (cw.ht.size() < ht_room) cw.ht.resize(ht_room);
     Eigen::Map<MatX> Ht(cw.ht.data(), ns, nr);  // H_Sᵀ over the non-zero rows
     for (int a = 0; a < nr; ++a) Ht.col(a) = H.row(cw.rows[a]).transpose();
-    cw.G.resize(nr, nr);
-    chol.inverse_gram_rows(r.cols, Ht, cw.G);
+    Eigen::Map<MatX> G(cw.g_buf.data(), nr, nr);
+    chol.inverse_gram_rows(r.cols, Ht, G);
     for (int b = 0; b < nr; ++b)
-      for (int a = 0; a < nr; ++a) cw.Wside(cw.rows[a], cw.rows[b]) = cw.G(a, b);
+      for (int a = 0; a < nr; ++a) cw.Wside(cw.rows[a], cw.rows[b]) = G(a, b);
   }
 }
 // The free motion's violations δ += H A⁻¹ b from z = L⁻¹ P b and the compliance's forward solve
@@ -221,7 +227,70 @@ void add_rows_times(const FrameWorkspace::SideRows& r, const VecX& x, VecX& scra
   for (size_t a = 0; a < ns; ++a) xS(static_cast<Eigen::Index>(a)) = x(r.cols[a]);
   delta.noalias() += r.H() * xS;
 }
+// The contacts of the probe with the wall at state s (the wall mapped from the tissue grid, the
+// BVH built or refitted), into ws.contacts.
+// A fingerprint of what the contacts depend on: the probe pose and the tissue positions (FNV-1a
+// over their bytes).
+std::uint64_t contact_key(const CoupledState& s) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const double* v, Eigen::Index n) {
+    const auto* b = reinterpret_cast<const unsigned char*>(v);
+    for (size_t i = 0; i < static_cast<size_t>(n) * sizeof(double); ++i) h = (h ^ b[i]) * 1099511628211ull;
+  };
+  mix(s.arm.p_WP.data(), 3);
+  mix(s.arm.q_WP.coeffs().data(), 4);
+  mix(s.tissue.p.data(), s.tissue.p.size());
+  return h;
+}
+
+void detect_frame_contacts(const CoupledSystem& sys, const CoupledState& s, FrameWorkspace& ws) {
+  const std::uint64_t key = contact_key(s);
+  if (ws.contacts_key != 0 && ws.contacts_key == key) return;  // (contact_min_gap found them)
+  ws.contacts_key = key;
+  ws.contacts.clear();
+  if (!sys.wall) return;
+  // the wall's vertices x_v = Σ_g w_vg p_g, by rows of the weights (the products and sums of the
+  // jacobian's (W ⊗ I₃) p, in its order: grid nodes ascending)
+  if (!ws.bvh_built) ws.wall_weights = sys.wall->map.weights();
+  const Eigen::Index nv = ws.wall_weights.rows();
+  ws.wall_V.resize(nv, 3);
+  {
+    const int* outer = ws.wall_weights.outerIndexPtr();
+    const int* inner = ws.wall_weights.innerIndexPtr();
+    const double* w = ws.wall_weights.valuePtr();
+    const double* p = s.tissue.p.data();
+    for (Eigen::Index v = 0; v < nv; ++v) {
+      double x = 0.0, y = 0.0, z = 0.0;
+      for (int k = outer[v]; k < outer[v + 1]; ++k) {
+        const double* pg = p + 3 * inner[k];
+        x += w[k] * pg[0];
+        y += w[k] * pg[1];
+        z += w[k] * pg[2];
+      }
+      ws.wall_V(v, 0) = x;
+      ws.wall_V(v, 1) = y;
+      ws.wall_V(v, 2) = z;
+    }
+  }
+  if (!ws.bvh_built) {
+    // leaves of 16 faces: the multi-side contact query opens fewer nodes (detection 0.21 → 0.17
+    // ms/frame on the default scene against leaves of 4; 8 and 32 in between or equal)
+    ws.bvh.build(ws.wall_V, sys.wall->faces, 16);
+    ws.bvh_built = true;
+  } else {
+    ws.bvh.refit(ws.wall_V);
+  }
+  probe_samples_W(sys, s.arm, ws.samples_W);
+  detect_contacts(ws.bvh, ws.samples_W, sys.probe_radius, sys.contact, ws.contacts);
+}
 }  // namespace
+
+double contact_min_gap(const CoupledSystem& sys, const CoupledState& s, FrameWorkspace& ws) {
+  detect_frame_contacts(sys, s, ws);
+  double g = std::numeric_limits<double>::infinity();
+  for (const Contact& c : ws.contacts) g = std::min(g, c.gap);
+  return g;
+}
 
 CoupledState initial_coupled_state(const CoupledSystem& sys) {
   CoupledState s;
@@ -294,7 +363,7 @@ void effector_rows(const CoupledSystem& sys, const CoupledState& s, const Effect
     const Vec3 r = t - o;
     const double sd = d.dot(r);
     const Mat3 P = Mat3::Identity() - d * d.transpose();
-    const int rows = task.depth_weight > 0 ? 4 : 3;
+    const int rows = task.has_depth_range() ? 4 : 3;
     delta.resize(rows);
     delta.head<3>() = P * r;
     Hq.setZero(rows, nq);
@@ -306,14 +375,13 @@ void effector_rows(const CoupledSystem& sys, const CoupledState& s, const Effect
     for (int col = 0; col < B.outerSize(); ++col)
       for (SpMat::InnerIterator it(B, col); it; ++it) {
         Hp.block<3, 1>(0, col) += P.col(it.row()) * it.value();
-        if (rows == 4) Hp(3, col) += task.depth_weight * d(it.row()) * it.value();
+        if (rows == 4) Hp(3, col) += d(it.row()) * it.value();
       }
     if (rows == 4) {
-      // ds = (ω×d)·r + dᵀ(dt − v − ω×a_o)
-      const double w = task.depth_weight;
-      delta(3) = w * (sd - task.preferred_depth);
-      Hq.block<1, 3>(3, k0) = -w * d.transpose();
-      Hq.block<1, 3>(3, k0 + 3) = w * (d.cross(r) + d.cross(a_o)).transpose();
+      // the depth s = dᵀ(t − o): ds = (ω×d)·r + dᵀ(dt − v − ω×a_o)
+      delta(3) = sd;
+      Hq.block<1, 3>(3, k0) = -d.transpose();
+      Hq.block<1, 3>(3, k0 + 3) = (d.cross(r) + d.cross(a_o)).transpose();
     }
   } else {
     delta.resize(0);
@@ -343,6 +411,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     s.arm.set_velocity(ws.u);
     s.tissue.v.setZero();
   }
+  ws.tissue.inertia = set.quasi_static ? 0.0 : 1.0;
+  ws.arm.inertia = set.quasi_static ? 0.0 : 1.0;
   // 1-2. assembly, factorization, free motion
   auto t0 = Clock::now();
   rep.status = arm.assemble(s.arm, h, ws.arm);
@@ -370,42 +440,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
 
   // 3. collision
   t0 = Clock::now();
-  ws.contacts.clear();
-  if (sys.wall) {
-    // the wall's vertices x_v = Σ_g w_vg p_g, by rows of the weights (the products and sums of the
-    // jacobian's (W ⊗ I₃) p, in its order: grid nodes ascending)
-    if (!ws.bvh_built) ws.wall_weights = sys.wall->map.weights();
-    const Eigen::Index nv = ws.wall_weights.rows();
-    ws.wall_V.resize(nv, 3);
-    {
-      const int* outer = ws.wall_weights.outerIndexPtr();
-      const int* inner = ws.wall_weights.innerIndexPtr();
-      const double* w = ws.wall_weights.valuePtr();
-      const double* p = s.tissue.p.data();
-      for (Eigen::Index v = 0; v < nv; ++v) {
-        double x = 0.0, y = 0.0, z = 0.0;
-        for (int k = outer[v]; k < outer[v + 1]; ++k) {
-          const double* pg = p + 3 * inner[k];
-          x += w[k] * pg[0];
-          y += w[k] * pg[1];
-          z += w[k] * pg[2];
-        }
-        ws.wall_V(v, 0) = x;
-        ws.wall_V(v, 1) = y;
-        ws.wall_V(v, 2) = z;
-      }
-    }
-    if (!ws.bvh_built) {
-      // leaves of 16 faces: the multi-side contact query opens fewer nodes (detection 0.21 → 0.17
-      // ms/frame on the default scene against leaves of 4; 8 and 32 in between or equal)
-      ws.bvh.build(ws.wall_V, sys.wall->faces, 16);
-      ws.bvh_built = true;
-    } else {
-      ws.bvh.refit(ws.wall_V);
-    }
-    probe_samples_W(sys, s.arm, ws.samples_W);
-    detect_contacts(ws.bvh, ws.samples_W, sys.probe_radius, sys.contact, ws.contacts);
-  }
+  detect_frame_contacts(sys, s, ws);
   rep.t_collision_ms = ms_since(t0);
   const int c = static_cast<int>(ws.contacts.size());
   rep.num_contacts = c;
@@ -494,6 +529,12 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   ws.delta0 *= h;
   ws.delta0 += ws.delta_begin;
   rep.t_w_ms = ms_since(t0);
+  if (!ws.W.allFinite() || !ws.delta0.allFinite()) {
+    rep.status = {NumericStatus::not_finite,
+                  "the constraint compliance W or the free-motion violations are not finite (" +
+                      std::to_string(m) + " rows)"};
+    return rep;
+  }
 
   // 6. multipliers λ = [λ_a, λ_c]
   t0 = Clock::now();
@@ -527,40 +568,134 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     lambda = mcp.lambda;
   } else {
     qp::QpccProblem& pb = ws.qpcc;
-    const int ej = set.joint_motion_weight > 0 ? k : 0;  // joint-motion rows below the task rows
-    pb.W_e.resize(e + ej, nl);
-    pb.W_e.topRows(e) = ws.W.block(nl, 0, e, nl);
+    // objective rows [task (the effector rows less the depth row); depth pull; force; joint
+    // motion], the needle depth (EffectorTask::has_depth_range) as the bounded row W_g
+    const bool depth_row = task.has_depth_range() && e == 4;
+    const int eo = depth_row ? e - 1 : e;
+    double depth_pull = 0;  // s − the range's nearest end, when the frame starts outside it
+    if (depth_row) {
+      const double s0 = de(e - 1);
+      depth_pull = s0 < task.depth_min ? s0 - task.depth_min : s0 > task.depth_max ? s0 - task.depth_max : 0.0;
+    }
+    const int ep = depth_pull != 0 ? 1 : 0;
+    const int ef = set.force_weight > 0 ? 1 : 0;
+    const int ej = set.joint_motion_weight > 0 ? k : 0;
+    pb.W_e.resize(eo + ep + ef + ej, nl);
+    pb.delta0_e.resize(eo + ep + ef + ej);
+    pb.W_e.topRows(eo) = ws.W.block(nl, 0, eo, nl);
+    pb.delta0_e.head(eo) = ws.delta0.segment(nl, eo);
     pb.W_a = ws.W.block(0, 0, k, nl);
     pb.W_c = ws.W.block(k, 0, c, nl);
-    pb.delta0_e.resize(e + ej);
-    pb.delta0_e.head(e) = ws.delta0.tail(e);
     pb.delta0_a = ws.delta0.head(k);
     pb.delta0_c = ws.delta0.segment(k, c);
+    pb.W_g.resize(depth_row ? 1 : 0, nl);
+    pb.delta0_g.resize(depth_row ? 1 : 0);
+    pb.g_lo.resize(pb.delta0_g.size());
+    pb.g_hi.resize(pb.delta0_g.size());
+    if (depth_row) {
+      const double s0 = de(e - 1);
+      pb.W_g.row(0) = ws.W.row(nl + e - 1).head(nl);
+      pb.delta0_g(0) = ws.delta0(nl + e - 1);
+      pb.g_lo(0) = std::min(task.depth_min, s0);
+      pb.g_hi(0) = std::max(task.depth_max, s0);
+      if (ep) {
+        pb.W_e.row(eo) = pb.W_g.row(0);
+        pb.delta0_e(eo) = pb.delta0_g(0) - (s0 - depth_pull);
+      }
+    }
+    if (ef) {  // w_F Σλ_c
+      pb.W_e.row(eo + ep).setZero();
+      pb.W_e.row(eo + ep).tail(c).setConstant(set.force_weight);
+      pb.delta0_e(eo + ep) = 0.0;
+    }
     const VecX& qlo = set.q_lower.size() == k ? set.q_lower : (ws.qlo = arm.params().chain.lower_limits());
     const VecX& qhi = set.q_upper.size() == k ? set.q_upper : (ws.qhi = arm.params().chain.upper_limits());
     pb.delta_a_lo = (s.arm.q_r.array() - set.max_joint_step).max(qlo.array());
     pb.delta_a_hi = (s.arm.q_r.array() + set.max_joint_step).min(qhi.array());
     pb.energy_scale_rows = eerr;  // DESIGN §2b scale from the task rows only
-    if (set.joint_motion_weight > 0) {
-      // secondary objective rows w (δ_a − q_r), δ_a = W_a λ + δ⁰_a
+    if (ej) {
+      // w (δ_a − q_ref), δ_a = W_a λ + δ⁰_a
       const double w = set.joint_motion_weight;
+      const VecX& qref = set.joint_reference.size() == k ? set.joint_reference : s.arm.q_r;
       pb.W_e.bottomRows(k) = w * pb.W_a;
-      pb.delta0_e.tail(k) = w * (pb.delta0_a - s.arm.q_r);
+      pb.delta0_e.tail(k) = w * (pb.delta0_a - qref);
     }
+    pb.contact_regularization = set.contact_regularization;
+    if (set.energy_about_previous && s.lambda_a.size() == k)
+      pb.lambda_a_ref = s.lambda_a;
+    else
+      pb.lambda_a_ref.resize(0);
     pb.F_max = set.force_max;
     pb.F_min = set.force_min;
     pb.epsilon = set.epsilon;
-    // initial contact guess: Gauss-Seidel on the contacts with the previous λ_a held
+    // The QPCC starts from the contact solution with the joints held at q_r (feasible whenever
+    // holding keeps Σλ_c within the cap, whatever the joint-step bound): λ_a = W_aa⁻¹ (q_r − δ⁰_a −
+    // W_ac λ_c) eliminated exactly, then Gauss-Seidel on the reduced contact LCP
+    // (W_cc − W_ca W_aa⁻¹ W_ac, δ⁰_c + W_ca W_aa⁻¹ (q_r − δ⁰_a)).
     VecX& guess = ws.gs_guess;
     guess.setZero(c);
+    // (The reduced LCP is solved as the convex QP min ½λᵀW_rλ + dᵀλ, λ ≥ 0, whose KKT conditions
+    // it is, by the active-set solver: exact where projected Gauss-Seidel needed hundreds of
+    // sweeps on the rigid probe's redundant contacts. W_r gets the QPCC's relative Tikhonov term,
+    // which picks the least-norm split of the forces those contacts leave undetermined.)
+    auto hold_guess = [&] {
+      qp::QpProblem& q = ws.hold_qp;
+      q.g.resize(c);
+      q.g = pb.delta0_c;
+      q.g.noalias() += ws.W.block(k, 0, c, k) * ws.hold_r;
+      ws.hold_solver.hot_start(q.g, q.lbA, q.ubA, q.lb, q.ub, ws.hold_result);
+      if (ws.hold_result.status == qp::QpStatus::optimal) {
+        // (the starting branch takes the contacts that carry force: not those at round-off)
+        const double floor = 1e-9 * std::max(1.0, ws.hold_result.x.lpNorm<Eigen::Infinity>());
+        for (int j = 0; j < c; ++j) guess(j) = ws.hold_result.x(j) > floor ? ws.hold_result.x(j) : 0.0;
+      } else {  // (not expected: the QP is strictly convex and λ = 0 is feasible)
+        ws.d0c = q.g;
+        ws.types.assign(c, constraint::RowType::signorini);
+        constraint::solve_gauss_seidel(ws.hold_Wr, ws.d0c, ws.types, set.gs, lc_prev, ws.gs_result);
+        guess = ws.gs_result.lambda;
+      }
+    };
     if (c > 0) {
-      ws.d0c.resize(c);  // δ⁰_c with the previous λ_a held
-      ws.d0c.noalias() = ws.W.block(k, 0, c, k) * s.lambda_a;
-      ws.d0c += pb.delta0_c;
-      ws.types.assign(c, constraint::RowType::signorini);
-      constraint::GsResult& gs = ws.gs_result;
-      constraint::solve_gauss_seidel(ws.W.block(k, k, c, c), ws.d0c, ws.types, set.gs, lc_prev, gs);
-      guess = gs.lambda;
+      ws.hold_llt.compute(ws.W.topLeftCorner(k, k));
+      ws.hold_Y.resize(k, c);
+      ws.hold_Y = ws.W.block(0, k, k, c);
+      ws.hold_llt.solveInPlace(ws.hold_Y);  // W_aa⁻¹ W_ac
+      ws.hold_r.resize(k);
+      ws.hold_r = s.arm.q_r - pb.delta0_a;
+      ws.hold_llt.solveInPlace(ws.hold_r);  // W_aa⁻¹ (q_r − δ⁰_a)
+      ws.hold_Wr.resize(c, c);
+      ws.hold_Wr = ws.W.block(k, k, c, c);
+      ws.hold_Wr.noalias() -= ws.W.block(k, 0, c, k) * ws.hold_Y;
+      {
+        qp::QpProblem& q = ws.hold_qp;
+        q.H.resize(c, c);
+        for (int j = 0; j < c; ++j)
+          for (int i = 0; i < c; ++i) q.H(i, j) = 0.5 * (ws.hold_Wr(i, j) + ws.hold_Wr(j, i));
+        const double dmax = q.H.diagonal().cwiseAbs().maxCoeff();
+        q.H.diagonal().array() += set.contact_regularization * (dmax > 0 ? dmax : 1.0);
+        q.g.setZero(c);
+        q.A.resize(0, c);
+        q.lbA.resize(0);
+        q.ubA.resize(0);
+        q.lb.setZero(c);
+        q.ub.setConstant(c, qp::kInf);
+        ws.hold_solver.set_settings(set.qpcc.qp);
+        ws.hold_solver.solve(q, {}, ws.hold_result);  // (factorizes H; g is set by hold_guess)
+      }
+      hold_guess();
+      if (e) {
+        // what holding the joints would give (the caller's reference for the frame's progress)
+        ws.lambda_hold.resize(nl);
+        ws.lambda_hold.tail(c) = guess;
+        ws.lambda_hold.head(k) = ws.hold_r;
+        ws.lambda_hold.head(k).noalias() -= ws.hold_Y * guess;
+        ws.de_pred.resize(e);
+        ws.de_pred.noalias() = ws.W.block(nl, 0, e, nl) * ws.lambda_hold;
+        ws.de_pred += ws.delta0.tail(e);
+        rep.hold_predicted = true;
+        rep.effector_error_hold = ws.de_pred.head(eerr).norm();
+        rep.contact_force_sum_hold = guess.sum();
+      }
     }
     qp::QpccResult& r = ws.qpcc_result;
     ws.qpcc_ws.carry_working_set = false;  // here, not at construction: any FrameWorkspace starts cold
@@ -568,14 +703,18 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     qp::solve_qpcc(pb, guess, set.qpcc, ws.qpcc_ws, r);
     // Penetration already present at the start of the frame (linearization error of the last
     // frame, wall relaxation) may not be removable within the force cap and the joint steps: then
-    // the frame is asked only not to deepen it (δ_c ≥ δ_begin for penetrating contacts), and as a
-    // last resort not to deepen the free-motion penetration. The report counts these frames.
-    for (int relax = 1; relax <= 2 && !r.feasible && c > 0; ++relax) {
+    // the frame is asked only not to deepen it (δ_c ≥ δ_begin for penetrating contacts), and, for
+    // dynamic frames, as a last resort not to deepen the free-motion penetration (a quasi-static
+    // probe's free motion is its whole unsupported sag: no bound at all). The report counts
+    // these frames.
+    const int max_relax = set.quasi_static ? 1 : 2;
+    for (int relax = 1; relax <= max_relax && !r.feasible && c > 0; ++relax) {
       for (int j = 0; j < c; ++j) {
         const double allowance =
             relax == 1 ? std::max(0.0, -ws.delta_begin(k + j)) : std::max(0.0, -ws.delta0(k + j));
         pb.delta0_c(j) = ws.delta0(k + j) + allowance;
       }
+      hold_guess();
       qp::solve_qpcc(pb, guess, set.qpcc, ws.qpcc_ws, r);
       rep.penetration_relaxed = relax;
     }
@@ -589,7 +728,9 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
       why << "QPCC found no feasible point with the contact force cap sum(lambda_c) <= "
           << set.force_max << " N and joint steps <= " << set.max_joint_step << " rad ("
           << rep.solver_status << ": " << r.cause << ")";
-      rep.status = {NumericStatus::infeasible, why.str()};
+      // a branch QP that hit its iteration cap is a solver failure, not a proof of infeasibility
+      rep.status = {r.stop == qp::QpccStop::qp_failure ? NumericStatus::max_iterations : NumericStatus::infeasible,
+                    why.str()};
       return rep;
     }
     lambda = r.lambda;
@@ -628,6 +769,7 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
   s.lambda_a = lambda.head(k);
   s.lambda_c = lambda.tail(c);
   s.contacts = ws.contacts;
+  ws.contacts_key = 0;  // the state moved
   rep.t_correction_ms = ms_since(t0);
   return rep;
 }

@@ -54,9 +54,24 @@ void validate(const QpccProblem& p) {
                       "QPCC: F_min expected in [0, F_max], got " << p.F_min);
   HYPLAN_THROW_UNLESS(std::isfinite(p.epsilon) && p.epsilon >= 0,
                       "QPCC: epsilon expected >= 0, got " << p.epsilon);
+  HYPLAN_THROW_UNLESS(p.lambda_a_ref.size() == 0 || (p.lambda_a_ref.size() == k && p.lambda_a_ref.allFinite()),
+                      "QPCC: lambda_a_ref expected empty or " << k << " finite entries, got "
+                                                              << p.lambda_a_ref.size());
+  HYPLAN_THROW_UNLESS(std::isfinite(p.contact_regularization) && p.contact_regularization >= 0,
+                      "QPCC: contact_regularization expected >= 0, got " << p.contact_regularization);
+  const auto ng = p.W_g.rows();
+  HYPLAN_THROW_UNLESS(ng == 0 || (p.W_g.cols() == nl && p.W_g.allFinite()),
+                      "QPCC: W_g expected " << nl << " finite columns, got " << p.W_g.cols());
+  HYPLAN_THROW_UNLESS(p.delta0_g.size() == ng && p.g_lo.size() == ng && p.g_hi.size() == ng,
+                      "QPCC: delta0_g, g_lo, g_hi expected size " << ng);
+  HYPLAN_THROW_UNLESS(p.delta0_g.allFinite(), "QPCC: delta0_g has a NaN or infinite entry");
+  for (Eigen::Index i = 0; i < ng; ++i)
+    HYPLAN_THROW_UNLESS(!std::isnan(p.g_lo(i)) && !std::isnan(p.g_hi(i)) && p.g_lo(i) <= p.g_hi(i),
+                        "QPCC: general row " << i << " bounds expected lo <= hi, got " << p.g_lo(i)
+                                             << " > " << p.g_hi(i));
 }
 
-// The shared QP structure of every branch: rows [W_c; W_a; 1ᵀ on λ_c], variables λ.
+// The shared QP structure of every branch: rows [W_c; W_a; 1ᵀ on λ_c; W_g], variables λ.
 struct Structure {
   QpProblem qp;
   double constant = 0;  // ‖δ⁰_e‖²
@@ -75,6 +90,7 @@ void build(const QpccProblem& p, Structure& s) {
   MatX& Q = s.Q;
   Q.resize(nl, nl);
   Q.noalias() = p.W_e.transpose() * p.W_e;
+  double energy_scale = 0;
   if (k > 0 && p.epsilon > 0) {
     const auto Waa = p.W_a.leftCols(k);
     const double na = inf_norm_of(Waa);
@@ -88,19 +104,39 @@ void build(const QpccProblem& p, Structure& s) {
       const double ne = inf_norm_of(s.WtW);
       const double scale = p.epsilon * (ne > 0 ? ne / na : 1.0);
       Q.topLeftCorner(k, k) += scale * 0.5 * (Waa + Waa.transpose());
+      energy_scale = scale;
     }
+  }
+  if (p.contact_regularization > 0 && c > 0) {
+    // a Tikhonov term on λ_c relative to Q's largest diagonal entry: the contact forces a rigid
+    // probe's redundant contacts leave undetermined take their least-norm split (the motion and
+    // the other rows do not see it), and the branch QPs are strictly convex
+    const double dmax = Q.diagonal().cwiseAbs().maxCoeff();
+    Q.diagonal().tail(c).array() += p.contact_regularization * (dmax > 0 ? dmax : 1.0);
   }
   s.qp.H = 2.0 * Q;
   s.qp.g.resize(nl);
   s.qp.g.noalias() = p.W_e.transpose() * p.delta0_e;
   s.qp.g *= 2.0;
   s.constant = p.delta0_e.squaredNorm();
-  s.qp.A.setZero(c + k + 1, nl);
+  if (energy_scale > 0 && p.lambda_a_ref.size() == k) {
+    // ε_s (λ_a − λ_r)ᵀ W_aa (λ_a − λ_r): the gradient −ε_s (W_aa + W_aaᵀ) λ_r, the constant ε_s λ_rᵀ W_aa λ_r
+    const auto Waa = p.W_a.leftCols(k);
+    s.qp.g.head(k).noalias() -= energy_scale * (Waa + Waa.transpose()) * p.lambda_a_ref;
+    s.constant += energy_scale * p.lambda_a_ref.dot(Waa * p.lambda_a_ref);
+  }
+  const int ng = static_cast<int>(p.W_g.rows());
+  s.qp.A.setZero(c + k + 1 + ng, nl);
   s.qp.A.topRows(c) = p.W_c;
   s.qp.A.middleRows(c, k) = p.W_a;
   s.qp.A.row(c + k).tail(c).setOnes();
-  s.qp.lbA.resize(c + k + 1);
-  s.qp.ubA.resize(c + k + 1);
+  s.qp.lbA.resize(c + k + 1 + ng);
+  s.qp.ubA.resize(c + k + 1 + ng);
+  if (ng > 0) {
+    s.qp.A.bottomRows(ng) = p.W_g;
+    s.qp.lbA.tail(ng) = p.g_lo - p.delta0_g;
+    s.qp.ubA.tail(ng) = p.g_hi - p.delta0_g;
+  }
   s.qp.lb.setConstant(nl, -kInf);
   s.qp.ub.setConstant(nl, kInf);
   for (int i = 0; i < k; ++i) {
@@ -199,6 +235,10 @@ double violation_into(const QpccProblem& p, ConstRef<VecX> lambda, VecX& dc, Vec
   bool any = false;
   for (int j = 0; j < c; ++j) any = any || lambda(k + j) > 0;
   if (any && p.F_min > 0) v = std::max(v, p.F_min - sum);
+  for (Eigen::Index i = 0; i < p.W_g.rows(); ++i) {
+    const double dg = p.W_g.row(i).dot(lambda) + p.delta0_g(i);
+    v = std::max({v, p.g_lo(i) - dg, dg - p.g_hi(i)});
+  }
   return std::max(v, 0.0);
 }
 
@@ -291,12 +331,13 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
   out.pivots = out.branches_solved = out.qp_iterations = out.qp_outer_iterations = 0;
   out.objective = out.effector_error = out.max_violation = 0;
   out.cause.clear();
+  out.cause.reserve(320);
   bool have_best = false;
   double best_obj = kInf;
   // every buffer a branch can touch is sized now, so that no later branch (pivot, fallback,
   // relaxation) allocates in a frame whose sizes did not change (failure messages aside)
   {
-    const int n = k + c, m = c + k + 1;
+    const int n = k + c, m = c + k + 1 + static_cast<int>(problem.W_g.rows());
     for (QpResult* r : {&w.cur, &w.trial, &w.rel}) {
       r->x.resize(n);
       r->y_A.resize(m);
@@ -389,10 +430,13 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
   }
   if (cur.status != QpStatus::optimal) {
     out.stop = cur.status == QpStatus::infeasible ? QpccStop::infeasible : QpccStop::qp_failure;
-    out.cause = relaxation_infeasible
-                    ? "infeasible: even the relaxation without complementarity has no point"
-                    : "starting branch and fallbacks: " + std::string(to_string(cur.status)) +
-                          (cur.cause.empty() ? "" : " (" + cur.cause + ")");
+    if (relaxation_infeasible) {
+      out.cause.assign("infeasible: even the relaxation without complementarity has no point");
+    } else {  // (appended into the kept capacity)
+      out.cause.assign("starting branch and fallbacks: ");
+      out.cause.append(to_string(cur.status));
+      if (!cur.cause.empty()) out.cause.append(" (").append(cur.cause).append(")");
+    }
   } else {
     std::vector<std::pair<double, int>>& want = w.want;
     std::vector<char>& next = w.next;
@@ -447,7 +491,11 @@ void solve_qpcc(const QpccProblem& problem, ConstRef<VecX> lambda_c_guess,
           break;
         }
         if (trial.status != QpStatus::infeasible) {
-          out.cause = "branch QP: " + std::string(to_string(trial.status)) + " " + trial.cause;
+          // (appended into the result's kept capacity: no allocation in a frame loop)
+          out.cause.assign("branch QP: ");
+          out.cause.append(to_string(trial.status));
+          out.cause.append(" ");
+          out.cause.append(trial.cause);
         }
       }
       if (!moved) {

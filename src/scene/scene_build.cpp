@@ -24,7 +24,7 @@ SceneAssets load_scene_assets(const SceneSpec& sc) {
 }
 
 std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAssets& a,
-                                            double bed_height) {
+                                            double bed_height, const ModelVariant& variant) {
   auto m = std::make_unique<PlanModel>();
   m->bed_height = bed_height;
   // the hybrid arm (DESIGN.md §2c)
@@ -35,6 +35,7 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   ap.q0 = sc.robot.initial_joints;
   ap.cylinder = sc.soft_part.cylinder;
   ap.material = sc.soft_part.material;
+  ap.material.young_modulus *= variant.cylinder_modulus_scale;
   ap.fem.rotation = sc.soft_part.rotation;
   ap.fem.damping = sc.soft_part.damping;
   ap.probe.mass = sc.probe.mass;
@@ -59,6 +60,7 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
   tp.grid.spacing = (pa.grid_max - pa.grid_min).cwiseQuotient(
       Vec3(pa.grid_nodes[0] - 1, pa.grid_nodes[1] - 1, pa.grid_nodes[2] - 1));
   tp.material = pa.tissue;
+  tp.material.young_modulus *= variant.tissue_modulus_scale;
   tp.fem.damping = pa.damping;
   tp.fixed_faces = pa.fixed_sides;
   tp.spring_stiffness = pa.spring_stiffness;
@@ -72,6 +74,7 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
     v.mesh = a.organ_volumes[i];
     v.material = o.material ? *o.material
                             : (o.role == "prostate" ? Material{1e3, 0.3, 1000} : Material{1e9, 0.3, 1900});
+    if (o.role == "prostate") v.material.young_modulus *= variant.prostate_modulus_scale;
     tp.volumes.push_back(std::move(v));
   }
   m->tissue = std::make_unique<Tissue>(tp);
@@ -115,9 +118,18 @@ std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& sc, const SceneAsse
     for (int j = 0; j < a.chain.num_joints(); ++j)
       lever += (tip - X_WB * Vec3(data.p_BJ.row(j).transpose())).norm();
     m->sys.contact.alarm_distance = std::clamp(sc.robot.max_joint_step * lever, 0.005, 0.05);
-    m->sys.contact.max_per_sample = 4;  // the lumen holds the probe on every side
+    // the lumen holds the probe on every side: per sample, the nearest wall point of each of the
+    // contact_sides nearest sides (triangles facing at least contact_side_angle apart), with the
+    // distance and its gradient at edges and vertices (ContactOptions::edge_normals)
+    m->sys.contact.max_per_sample = sc.probe.contact_sides;
+    m->sys.contact.side_angle = sc.probe.contact_side_angle;
+    m->sys.contact.edge_normals = true;
   }
   return m;
+}
+
+PlanModelFactory plan_model_factory(const SceneSpec& sc, const SceneAssets& assets) {
+  return [&sc, &assets](double bed, const ModelVariant& v) { return build_plan_model(sc, assets, bed, v); };
 }
 
 PlanSettings plan_settings(const SceneSpec& sc) {
@@ -138,7 +150,27 @@ PlanSettings plan_settings(const SceneSpec& sc) {
   s.force_min = p.force_min.value_or(0.0);
   s.max_joint_step = sc.robot.max_joint_step;
   s.rest_velocity_tol = p.rest_velocity_tol;
+  s.rest_tip_step = p.rest_tip_step;
+  s.rest_target_step = p.rest_target_step;
+  s.rest_frames = p.rest_frames;
+  s.stall_frames = p.stall_frames;
+  s.force_weight = p.force_weight;
+  s.motion_weight = p.motion_weight;
+  s.depth_min = p.depth_range ? (*p.depth_range)[0] : 0.01;
+  s.depth_max = p.depth_range ? (*p.depth_range)[1] : std::max(s.depth_min, sc.probe.needle_max_depth - 0.005);
+  s.max_penetration = p.max_penetration;
   s.max_withdrawal = p.max_withdrawal;
+  s.bed_step = p.bed_step;
+  s.bed_tolerance = p.bed_tolerance;
+  s.min_force_margin = p.min_force_margin;
+  s.min_lesion_margin = p.min_lesion_margin;
+  const RobustnessSpec& r = p.robustness;
+  s.robustness.enabled = r.enabled;
+  s.robustness.tissue_modulus_scales = r.tissue_modulus_scales;
+  s.robustness.prostate_modulus_scales = r.prostate_modulus_scales;
+  s.robustness.cylinder_modulus_scales = r.cylinder_modulus_scales;
+  s.robustness.registration_offset = r.registration_offset;
+  s.robustness.settle_frame_cap = r.settle_frame_cap;
   s.bed_search = p.bed_search;
   s.bed_search_evaluations = p.bed_search_evaluations;
   s.bed_height = sc.patient.bed_height;

@@ -497,7 +497,7 @@ SoftPartSpec read_soft_part(const Ctx& c, const YAML::Node& n) {
 ProbeSpec read_probe(const Ctx& c, const YAML::Node& n) {
   MapReader m(c, n, "probe",
               {"mass", "length", "radius", "mesh", "tip", "needle_origin", "needle_direction",
-               "needle_max_depth", "collision_samples"});
+               "needle_max_depth", "collision_samples", "contact_sides", "contact_side_angle"});
   ProbeSpec p;
   p.mass = m.number("mass", p.mass, kPositive, "a number > 0 kg");
   p.length = m.number("length", p.length, kPositive, "a number > 0 m");
@@ -519,6 +519,10 @@ ProbeSpec read_probe(const Ctx& c, const YAML::Node& n) {
   p.needle_max_depth =
       m.number("needle_max_depth", p.needle_max_depth, kPositive, "a number > 0 m");
   p.collision_samples = m.integer("collision_samples", p.collision_samples, 2, " (points)");
+  p.contact_sides = m.integer("contact_sides", p.contact_sides, 1, " (wall sides per sample)");
+  p.contact_side_angle =
+      m.number("contact_side_angle", p.contact_side_angle, [](double v) { return v > 0 && v < M_PI; },
+               "a number in (0, pi) rad");
   return p;
 }
 
@@ -760,12 +764,16 @@ void read_markups_targets(const Ctx& c, const MapReader& m, const PatientSpec& p
   }
 }
 
-PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec& patient) {
+PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec& patient,
+                           double needle_max_depth) {
   MapReader m(c, n, "planning",
               {"insertion_waypoints", "waypoint_step", "waypoint_step_angle", "insertion_tolerance",
                "insertion_tolerance_angle", "alignment_tolerance", "insertion_frame_cap",
                "alignment_frame_cap", "epsilon", "w_rot", "force_max", "force_min", "bed_search",
-               "bed_search_evaluations", "rest_velocity_tol", "max_withdrawal"});
+               "bed_search_evaluations", "rest_velocity_tol", "rest_tip_step", "rest_target_step",
+               "rest_frames", "stall_frames", "force_weight", "motion_weight", "depth_range", "max_penetration",
+               "max_withdrawal", "bed_step", "bed_tolerance", "min_force_margin", "min_lesion_margin",
+               "robustness"});
   PlanningSpec p;
   const YAML::Node wps = m.required("insertion_waypoints", "a list of probe tip poses");
   if (!wps.IsSequence() || wps.size() == 0)
@@ -813,8 +821,49 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   p.bed_search_evaluations = m.integer("bed_search_evaluations", p.bed_search_evaluations, 1, "");
   p.rest_velocity_tol =
       m.number("rest_velocity_tol", p.rest_velocity_tol, kPositive, "a number > 0 rad/s");
+  p.rest_tip_step = m.number("rest_tip_step", p.rest_tip_step, kPositive, "a number > 0 m/frame");
+  p.rest_target_step =
+      m.number("rest_target_step", p.rest_target_step, kPositive, "a number > 0 m/frame");
+  p.rest_frames = m.integer("rest_frames", p.rest_frames, 1, " (frames)");
+  p.stall_frames = m.integer("stall_frames", p.stall_frames, 1, " (frames)");
+  p.force_weight = m.number("force_weight", p.force_weight, kNonNegative, "a number >= 0 m/N");
+  p.motion_weight = m.number("motion_weight", p.motion_weight, kNonNegative, "a number >= 0 m/rad");
+  if (m.has("depth_range")) {
+    const VecX r = read_vector(c, m.get("depth_range"), m.sub("depth_range"), 2, "finite numbers [m]");
+    if (!(r(0) >= 0 && r(0) < r(1) && r(1) <= needle_max_depth))
+      fail(c, m.get("depth_range"), m.sub("depth_range"),
+           "expected [min, max] with 0 <= min < max <= probe.needle_max_depth = " + num(needle_max_depth) +
+               " m, got [" + num(r(0)) + ", " + num(r(1)) + "]");
+    p.depth_range = std::array<double, 2>{r(0), r(1)};
+  }
+  p.max_penetration = m.number("max_penetration", p.max_penetration, kPositive, "a number > 0 m");
   p.max_withdrawal = m.number("max_withdrawal", p.max_withdrawal, kNonNegative,
                               "a number >= 0 m (tip withdrawal allowed while aligning)");
+  p.bed_step = m.number("bed_step", p.bed_step, kPositive, "a number > 0 m");
+  p.bed_tolerance = m.number("bed_tolerance", p.bed_tolerance, kPositive, "a number > 0 m");
+  p.min_force_margin = m.number("min_force_margin", p.min_force_margin, kNonNegative, "a number >= 0 N");
+  p.min_lesion_margin = m.number("min_lesion_margin", p.min_lesion_margin, kNonNegative, "a number >= 0 m");
+  if (m.has("robustness")) {
+    MapReader r(c, m.get("robustness"), m.sub("robustness"),
+                {"enabled", "tissue_modulus_scales", "prostate_modulus_scales", "cylinder_modulus_scales",
+                 "registration_offset", "settle_frame_cap"});
+    RobustnessSpec& rs = p.robustness;
+    rs.enabled = r.boolean("enabled", rs.enabled);
+    for (auto [key, out] : {std::pair{"tissue_modulus_scales", &rs.tissue_modulus_scales},
+                            std::pair{"prostate_modulus_scales", &rs.prostate_modulus_scales},
+                            std::pair{"cylinder_modulus_scales", &rs.cylinder_modulus_scales}}) {
+      if (!r.has(key)) continue;
+      const VecX v = read_vector(c, r.get(key), r.sub(key), -1, "numbers > 0 (modulus factors)");
+      for (Eigen::Index i = 0; i < v.size(); ++i)
+        if (!(v(i) > 0))
+          fail(c, r.get(key)[static_cast<std::size_t>(i)], index_path(r.sub(key), static_cast<std::size_t>(i)),
+               "expected a number > 0 (a modulus factor), got " + num(v(i)));
+      out->assign(v.data(), v.data() + v.size());
+    }
+    rs.registration_offset =
+        r.number("registration_offset", rs.registration_offset, kNonNegative, "a number >= 0 m");
+    rs.settle_frame_cap = r.integer("settle_frame_cap", rs.settle_frame_cap, 1, " (frames)");
+  }
   return p;
 }
 
@@ -888,7 +937,8 @@ SceneSpec read_scene(const Ctx& c, const YAML::Node& root) {
     read_target_list(tc, troot["targets"], "targets", bounds, s.targets);
   }
   s.planning = read_planning(
-      c, m.required("planning", "the planning section (insertion_waypoints, ...)"), bounds);
+      c, m.required("planning", "the planning section (insertion_waypoints, ...)"), bounds,
+      s.probe.needle_max_depth);
   if (s.patient.grid_margin) {
     // targets and inner waypoints lie in the organs in any sensible scene; this only makes sure
     const Vec3 margin = Vec3::Constant(*s.patient.grid_margin);
@@ -1093,7 +1143,9 @@ std::string scene_to_yaml(const SceneSpec& s) {
     << "  needle_origin: " << list(p.needle_origin) << "\n"
     << "  needle_direction: " << list(p.needle_direction) << "\n"
     << "  needle_max_depth: " << num(p.needle_max_depth) << "\n"
-    << "  collision_samples: " << p.collision_samples << "\n";
+    << "  collision_samples: " << p.collision_samples << "\n"
+    << "  contact_sides: " << p.contact_sides << "\n"
+    << "  contact_side_angle: " << num(p.contact_side_angle) << "\n";
   const PatientSpec& pa = s.patient;
   o << "patient:\n"
     << "  image_units: " << pa.image.units << "\n"
@@ -1148,7 +1200,33 @@ std::string scene_to_yaml(const SceneSpec& s) {
   o << "  bed_search: " << (pl.bed_search ? "true" : "false") << "\n"
     << "  bed_search_evaluations: " << pl.bed_search_evaluations << "\n"
     << "  rest_velocity_tol: " << num(pl.rest_velocity_tol) << "\n"
-    << "  max_withdrawal: " << num(pl.max_withdrawal) << "\n";
+    << "  rest_tip_step: " << num(pl.rest_tip_step) << "\n"
+    << "  rest_target_step: " << num(pl.rest_target_step) << "\n"
+    << "  rest_frames: " << pl.rest_frames << "\n"
+    << "  stall_frames: " << pl.stall_frames << "\n"
+    << "  force_weight: " << num(pl.force_weight) << "\n"
+    << "  motion_weight: " << num(pl.motion_weight) << "\n";
+  if (pl.depth_range)
+    o << "  depth_range: [" << num((*pl.depth_range)[0]) << ", " << num((*pl.depth_range)[1]) << "]\n";
+  o << "  max_penetration: " << num(pl.max_penetration) << "\n"
+    << "  max_withdrawal: " << num(pl.max_withdrawal) << "\n"
+    << "  bed_step: " << num(pl.bed_step) << "\n"
+    << "  bed_tolerance: " << num(pl.bed_tolerance) << "\n"
+    << "  min_force_margin: " << num(pl.min_force_margin) << "\n"
+    << "  min_lesion_margin: " << num(pl.min_lesion_margin) << "\n";
+  const RobustnessSpec& rb = pl.robustness;
+  auto scales = [](const std::vector<double>& v) {
+    std::string t = "[";
+    for (size_t i = 0; i < v.size(); ++i) t += (i ? ", " : "") + num(v[i]);
+    return t + "]";
+  };
+  o << "  robustness:\n"
+    << "    enabled: " << (rb.enabled ? "true" : "false") << "\n"
+    << "    tissue_modulus_scales: " << scales(rb.tissue_modulus_scales) << "\n"
+    << "    prostate_modulus_scales: " << scales(rb.prostate_modulus_scales) << "\n"
+    << "    cylinder_modulus_scales: " << scales(rb.cylinder_modulus_scales) << "\n"
+    << "    registration_offset: " << num(rb.registration_offset) << "\n"
+    << "    settle_frame_cap: " << rb.settle_frame_cap << "\n";
   return o.str();
 }
 

@@ -92,9 +92,10 @@ TEST_P(FrameAllocations, StableContactFramesAllocateNothing) {
   CoupledState st = initial_coupled_state(m->sys);
   FrameWorkspace ws = make_frame_workspace(m->sys);
   const StepReport ins = run_insertion(*m, s, st, ws, {}, false);
-  ASSERT_EQ(ins.status, "converged");
+  ASSERT_EQ(ins.status, StepStatus::converged) << ins.cause;
 
-  const FrameSettings fs = inverse_frame_settings(*m, s);
+  // the alignment's frames, each followed by the plan's penetration check
+  const FrameSettings fs = alignment_frame_settings(*m, s, st.arm.q_r);
   // every target's alignment from the post-insertion state, 30 frames each: a frame counts as
   // stable when its contact count equals the previous frame's (the buffers then have their sizes)
   const CoupledState after_insertion = st;
@@ -103,15 +104,13 @@ TEST_P(FrameAllocations, StableContactFramesAllocateNothing) {
   ASSERT_FALSE(m->targets.empty());
   for (size_t t = 0; t < m->targets.size(); ++t) {
     st = after_insertion;
-    EffectorTask task;
-    task.kind = EffectorTask::Kind::needle_line;
-    task.target = &m->targets[t].map;
-    task.preferred_depth = 0.5 * m->arm->params().probe.needle_max_depth;
+    const EffectorTask task = alignment_task(*m, s, static_cast<int>(t));
     int prev_contacts = -1;
     for (int frame = 0; frame < 30; ++frame) {
       const long before = g_allocs.load();
       g_counting = true;
       const FrameReport f = step_frame(m->sys, st, fs, task, ws);
+      contact_min_gap(m->sys, st, ws);
       g_counting = false;
       const long n = g_allocs.load() - before;
       ASSERT_TRUE(f.status.ok()) << f.status.cause;

@@ -53,15 +53,7 @@ struct AfterInsertion {
 // One inverse (QPCC) alignment frame on the first target.
 void BM_AlignmentFrame(benchmark::State& st) {
   AfterInsertion a;
-  FrameSettings fs;
-  fs.inverse = true;
-  fs.quasi_static = true;
-  fs.force_max = a.ps.force_max;
-  fs.epsilon = a.ps.epsilon;
-  EffectorTask task;
-  task.kind = EffectorTask::Kind::needle_line;
-  task.target = &a.m->targets[0].map;
-  a.time_frame(st, fs, task);
+  a.time_frame(st, alignment_frame_settings(*a.m, a.ps, a.s0.arm.q_r), alignment_task(*a.m, a.ps, 0));
 }
 BENCHMARK(BM_AlignmentFrame)->Unit(benchmark::kMillisecond);
 

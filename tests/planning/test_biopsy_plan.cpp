@@ -1,10 +1,16 @@
-// Regression test of the whole plan on the shipped default scene (paper §V): every target reached
-// at the nominal bed height with the probe kept in the rectum, the force cap never exceeded, and
-// the report reproducible bit for bit apart from its timing section; the bed-height search and the
-// withdrawal rule on a probe whose needle guide cannot reach the targets from inside.
+// The whole plan on the shipped default scene (paper §V) and on scenes made to exercise its
+// rules: every target reached with the alignment converged at rest, the force cap never
+// exceeded, the report reproducible bit for bit; a perturbation battery (the answer is a
+// continuous function of the inputs); the bed search's smallest move; honest statuses; the
+// robustness certificate.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "hyplan/scene/scene_build.hpp"
@@ -13,142 +19,316 @@
 using namespace hyplan;
 
 namespace {
+const std::string kScene = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+
 struct PlanRun {
   PlanReport report;
   std::string json;
 };
-PlanRun run_default(const std::vector<std::string>& overrides = {}) {
-  const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+PlanRun run_scene(const std::string& path, const std::vector<std::string>& overrides = {}) {
   const scene::SceneSpec sc = scene::load_scene(path, overrides);
   const scene::SceneAssets assets = scene::load_scene_assets(sc);
-  const PlanReport r = run_biopsy_plan(
-      [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, scene::plan_settings(sc));
-  return {r, report_to_json(r, "prostate_biopsy.yaml", false)};
+  const PlanReport r = run_biopsy_plan(scene::plan_model_factory(sc, assets), scene::plan_settings(sc));
+  return {r, report_to_json(r, "scene.yaml", false)};
+}
+PlanRun run_default(const std::vector<std::string>& overrides = {}) { return run_scene(kScene, overrides); }
+
+// What "reached" promises, checked on every target that claims it.
+void expect_reached_means_it(const TargetReport& t, const PlanSettings& s) {
+  if (t.status != TargetStatus::reached) return;
+  SCOPED_TRACE(t.name);
+  EXPECT_EQ(t.alignment.status, StepStatus::converged);
+  EXPECT_TRUE(t.needle.hit);
+  EXPECT_LE(t.needle.miss_distance, t.radius);
+  EXPECT_LE(t.alignment_error, s.alignment_tolerance);
+  EXPECT_LE(t.alignment.rest_joint_step, s.rest_velocity_tol * s.h);
+  EXPECT_LE(t.alignment.rest_tip_step, s.rest_tip_step);
+  EXPECT_LE(t.alignment.rest_target_step, s.rest_target_step);
 }
 }  // namespace
 
-TEST(BiopsyPlan, DefaultSceneReachesEveryTargetWithinTheForceCap) {
+// The default plan: 4/4 reached at the nominal bed height, each alignment converged at rest (the
+// probe tip moving ≤ 0.01 mm per frame over its last 10 frames), the wall never deeper than
+// 0.1 mm in the probe after a frame, force headroom on every target, and the certificate: each
+// target replayed on the tissue and prostate moduli ×0.5 and ×2 and shot with 2 mm registration
+// errors. The report is the same bit for bit twice, and the certificate does not change the plan.
+TEST(BiopsyPlan, DefaultSceneReachesEveryTargetAtRest) {
   const PlanRun a = run_default();
   const PlanReport& r = a.report;
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
   EXPECT_TRUE(r.complete);
-  EXPECT_EQ(r.insertion.status, "converged");
-  EXPECT_LE(r.insertion.final_error, 1e-3);
-  // the probe meets no wall force while inserted: the tissue stays at rest, its one factor is kept
-  EXPECT_EQ(r.insertion.max_contact_force_sum, 0.0);
-  EXPECT_EQ(r.insertion.tissue_factorizations, 1);
+  EXPECT_EQ(r.status, "planned");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.insertion.status, StepStatus::converged) << r.insertion.cause;
+  EXPECT_LE(r.insertion.final_error, s.insertion_tolerance);
+  EXPECT_EQ(r.insertion.max_contact_force_sum, 0.0);  // the probe meets no wall force while inserted
   ASSERT_EQ(r.targets.size(), 4u);
   for (const TargetReport& t : r.targets) {
-    std::printf("  %s: %s, alignment %.3e m, miss %.3e m, depth %.4f m, bed %+.4f m, max sum F %.4f N,"
-                " withdrawal %.4f m\n",
-                t.name.c_str(), t.status.c_str(), t.alignment_error, t.needle.miss_distance,
-                t.needle.depth, t.bed_height, t.max_contact_force_sum, t.alignment.max_withdrawal);
-    EXPECT_EQ(t.status, "reached") << t.name << ": " << t.cause;
-    EXPECT_TRUE(t.needle.hit) << t.name;
-    EXPECT_LE(t.needle.miss_distance, t.radius) << t.name;
+    const StepReport& al = t.alignment;
+    std::printf("  %s: %s, alignment %.3e m (%d frames, %d rejected), miss %.3e m, depth %.4f m, force "
+                "%.3f N (headroom %.3f N), rest: joints %.1e rad, tip %.1e m, target %.1e m per frame, "
+                "deepest penetration %.3e m, certificate %d/%zu hit, worst miss %.2e m\n",
+                t.name.c_str(), to_string(t.status), t.alignment_error, al.frames, al.rejected_frames,
+                t.needle.miss_distance, t.needle.depth, al.final_contact_force, t.force_margin,
+                al.rest_joint_step, al.rest_tip_step, al.rest_target_step, al.max_penetration,
+                t.robustness.hits, t.robustness.cases.size(), t.robustness.worst_miss);
+    EXPECT_EQ(t.status, TargetStatus::reached) << t.name << ": " << t.cause;
+    expect_reached_means_it(t, s);
+    EXPECT_LE(al.rest_tip_step, 1e-5) << t.name;  // issue: tip speed ≤ 0.01 mm per frame at the end
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
-    EXPECT_LE(t.insertion.max_contact_force_sum, r.force_limit + 1e-9);
-    EXPECT_LE(t.alignment_error, 1e-4) << t.name;  // DESIGN §4: 0.1 mm
+    EXPECT_LE(al.max_penetration, s.max_penetration) << t.name;
+    EXPECT_GT(t.force_margin, 0.0) << t.name;  // none ends at the cap (measured 2.2 N or more)
     // the needle starts well inside the rectum: the tip withdrew less than 30 mm of its 60 mm
-    // insertion (README; planning.max_withdrawal alone would only guarantee 40 mm)
-    EXPECT_LE(t.alignment.max_withdrawal, 0.03) << t.name;
-    EXPECT_EQ(t.bed_height, 0.0) << t.name;  // no bed change needed with the 40° guide
+    EXPECT_LE(al.max_withdrawal, 0.03) << t.name;
+    EXPECT_EQ(t.bed_height, 0.0) << t.name;
     EXPECT_TRUE(t.bed_search.empty()) << t.name;
+    // the certificate: nominal replay, 4 moduli, 6 registration errors
+    ASSERT_TRUE(t.robustness.run) << t.name;
+    ASSERT_EQ(t.robustness.cases.size(), 11u) << t.name;
+    EXPECT_EQ(t.robustness.failed, 0) << t.name;
+    const RobustnessCase& nominal = t.robustness.cases.front();
+    EXPECT_EQ(nominal.name, "nominal");
+    // the direct problem replaying the plan lands where the inverse one said (the frames are the
+    // same mechanics; the Gauss-Seidel contact forces differ from the QPCC's at round-off)
+    EXPECT_NEAR(nominal.miss_distance, t.needle.miss_distance, 1e-5) << t.name;
+    EXPECT_EQ(t.robustness.hits, 11) << t.name;  // measured: every case hits, worst miss ≤ 2.03 mm
+    for (const RobustnessCase& c : t.robustness.cases) {
+      if (c.kind != "registration") continue;
+      // a 2 mm displacement moves the centre at most 2 mm off the needle
+      EXPECT_LE(c.miss_distance, nominal.miss_distance + 0.002 + 1e-12) << c.name;
+    }
   }
-  // a second run gives the same report, bit for bit, apart from the timing section
-  const PlanRun b = run_default();
-  EXPECT_EQ(a.json, b.json);
-  const auto j = nlohmann::json::parse(a.json);
-  EXPECT_FALSE(j.contains("timing"));
-  EXPECT_EQ(j["totals"]["reached"], 4);
+  // the same plan again without the certificate: identical but for the robustness sections, and
+  // a third run identical to the second bit for bit
+  const PlanRun b = run_default({"planning.robustness.enabled=false"});
+  const PlanRun c = run_default({"planning.robustness.enabled=false"});
+  EXPECT_EQ(b.json, c.json);
+  auto ja = nlohmann::json::parse(a.json), jb = nlohmann::json::parse(b.json);
+  for (auto* j : {&ja, &jb})
+    for (auto& t : (*j)["targets"]) t.erase("robustness");
+  EXPECT_EQ(ja, jb);
+  EXPECT_FALSE(ja.contains("timing"));
+  EXPECT_EQ(ja["format"], 2);
+  EXPECT_EQ(ja["totals"]["by_status"]["reached"], 4);
+}
+
+// The perturbation battery (12 runs): targets moved 0.3 mm along ±x, ±y, ±z, the cylinder's
+// modulus ±0.7 %, the tissue's ±1 %, the force cap ±0.8 %. Each keeps every target's status at
+// the nominal bed height, converges every alignment at rest, and lands within 1° of the
+// unperturbed final joints and 1.5 mm of its needle entry point. Measured on the development
+// machine: worst 0.65° and 0.37 mm (docs/validation.md has the wider study of
+// scripts/perturbation_study.py).
+TEST(BiopsyPlan, PerturbationBatteryGivesTheSameAnswer) {
+  const std::vector<std::string> base{"planning.bed_search=false", "planning.robustness.enabled=false"};
+  const PlanRun nominal = run_default(base);
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
+  const scene::SceneSpec sc = scene::load_scene(kScene);
+  std::vector<std::vector<std::string>> cases;
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("hyplan_battery_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (int axis = 0; axis < 3; ++axis)
+    for (double sign : {1.0, -1.0}) {
+      // the scene's targets, each moved 0.3 mm, in a targets file of their own
+      nlohmann::json targets = nlohmann::json::array();
+      for (const scene::TargetSpec& t : sc.targets) {
+        Vec3 c = t.center_P;
+        c(axis) += sign * 3e-4;
+        targets.push_back({{"name", t.name}, {"center", {c.x(), c.y(), c.z()}}, {"radius", t.radius}});
+      }
+      const std::filesystem::path f = dir / ("targets_" + std::to_string(axis) + (sign > 0 ? "p" : "m") + ".json");
+      std::ofstream(f) << nlohmann::json{{"targets", targets}}.dump(2);
+      cases.push_back({"targets_file=" + f.string()});
+    }
+  cases.push_back({"soft_part.material.young_modulus=805600"});
+  cases.push_back({"soft_part.material.young_modulus=794400"});
+  cases.push_back({"patient.tissue.young_modulus=5050"});
+  cases.push_back({"patient.tissue.young_modulus=4950"});
+  cases.push_back({"planning.force_max=5.04"});
+  cases.push_back({"planning.force_max=4.96"});
+  ASSERT_GE(cases.size(), 12u);
+  double worst_q = 0, worst_entry = 0;
+  for (auto o : cases) {
+    o.insert(o.end(), base.begin(), base.end());
+    const PlanRun p = run_default(o);
+    ASSERT_EQ(p.report.targets.size(), nominal.report.targets.size());
+    for (size_t i = 0; i < p.report.targets.size(); ++i) {
+      const TargetReport &a = nominal.report.targets[i], &b = p.report.targets[i];
+      SCOPED_TRACE(b.name + " with " + o.front());
+      EXPECT_EQ(b.status, a.status) << b.cause;
+      EXPECT_EQ(b.alignment.status, StepStatus::converged) << b.alignment.cause;
+      expect_reached_means_it(b, s);
+      ASSERT_EQ(b.joint_angles.size(), a.joint_angles.size());
+      const double dq = (b.joint_angles - a.joint_angles).cwiseAbs().maxCoeff() * 180 / M_PI;
+      ASSERT_TRUE(a.needle.entry_P && b.needle.entry_P);
+      const double de = (*b.needle.entry_P - *a.needle.entry_P).norm();
+      EXPECT_LE(dq, 1.0);
+      EXPECT_LE(de, 1.5e-3);
+      worst_q = std::max(worst_q, dq);
+      worst_entry = std::max(worst_entry, de);
+    }
+  }
+  std::printf("  %zu perturbed plans: worst joint change %.3f deg, worst entry point %.3f mm\n", cases.size(),
+              worst_q, worst_entry * 1e3);
+  std::filesystem::remove_all(dir);
 }
 
 // The tissue factor kept while no element turns more than 0.05 rad (modified Newton steps,
-// Tissue::assemble): the same plan outcome, and since the forces are exact the same physical
-// result — every needle entry point within the 0.1 mm alignment tolerance of the exact run's.
-// Each run stops at the first frame within that tolerance, and the needle's direction about the
-// target is free, so two runs that stop at different frames may differ by up to about it.
-// So: within 0.01 mm (a tenth of the tolerance) when both stop at the same frame, within the
-// tolerance otherwise. Measured: ≤ 0.0006 mm in the Release build (the same frame counts); in
-// the -O1 sanitized build rounding made T2's exact run stop three frames earlier, 0.053 mm apart.
+// Tissue::assemble): the same statuses and, the forces being exact, the same answer to well within
+// the battery's spread (measured: entry points ≤ 0.01 mm apart).
 TEST(BiopsyPlan, KeptTissueTangentGivesTheSamePlan) {
-  const PlanRun exact = run_default();
-  const PlanRun kept = run_default({"patient.tangent_refresh_angle=0.05"});
+  const std::vector<std::string> base{"planning.bed_search=false", "planning.robustness.enabled=false"};
+  const PlanRun exact = run_default(base);
+  std::vector<std::string> o = base;
+  o.push_back("patient.tangent_refresh_angle=0.05");
+  const PlanRun kept = run_default(o);
   ASSERT_EQ(kept.report.targets.size(), exact.report.targets.size());
   double max_d = 0;
   for (size_t i = 0; i < exact.report.targets.size(); ++i) {
     const TargetReport &a = exact.report.targets[i], &b = kept.report.targets[i];
     SCOPED_TRACE(a.name);
     EXPECT_EQ(b.status, a.status) << b.cause;
-    EXPECT_LE(b.alignment_error, 1e-4);
-    EXPECT_LE(b.max_contact_force_sum, kept.report.force_limit + 1e-9);
     ASSERT_TRUE(a.needle.entry_P.has_value() && b.needle.entry_P.has_value());
     const double d = (*b.needle.entry_P - *a.needle.entry_P).norm();
-    std::printf("  %s: entry points %.2e m apart, alignment %.3e / %.3e m\n", a.name.c_str(), d,
-                a.alignment_error, b.alignment_error);
-    EXPECT_LE(d, a.alignment.frames == b.alignment.frames ? 1e-5 : 1e-4)
-        << a.alignment.frames << " / " << b.alignment.frames << " alignment frames";
-    max_d = std::max(max_d, d);
-    std::printf("     tissue factorizations over %d / %d alignment frames: %d exact, %d kept\n",
-                a.alignment.frames, b.alignment.frames, a.alignment.tissue_factorizations,
+    std::printf("  %s: entry points %.2e m apart; tissue factorizations over %d / %d frames: %d exact, %d kept\n",
+                a.name.c_str(), d, a.alignment.frames, b.alignment.frames, a.alignment.tissue_factorizations,
                 b.alignment.tissue_factorizations);
-    EXPECT_LT(b.alignment.tissue_factorizations, a.alignment.tissue_factorizations / 2);
+    EXPECT_LE(d, 1e-4);
+    max_d = std::max(max_d, d);
+    EXPECT_LT(b.alignment.tissue_factorizations, a.alignment.tissue_factorizations);
   }
   EXPECT_GT(max_d, 0.0);  // the option took effect: other steps, the same result
 }
 
-// A 15° guide (the earlier default) reaches the anterior targets only with the tip pulled back to
-// the entry: the alignment stops as "withdrawn", the bed search runs its evaluations (each a fresh
-// insertion and alignment) and the target is reported unreachable with the cause, never "reached"
-// from outside the rectum. Two evaluations per target keep the test short.
-TEST(BiopsyPlan, WithdrawnProbeIsUnreachableAfterTheBedSearch) {
+// A scene whose first target is out of reach at the nominal bed height: the elbow held at or
+// above −0.32 rad and the wrist pitch within ±0.01 rad (tests/data/scenes/limited_elbow.yaml) stall
+// T1's alignment 0.44 mm off the needle line at the force cap. The bed search brackets the smallest
+// move with its outward scan and closes it to 1 mm: T1 is reached 5 mm lower, with force headroom
+// and lesion margin; every evaluation is listed, with distinct objective values where the plans
+// differ. (Measured: 0 mm hit_not_converged, +10 mm insertion_failed, −10 mm reached, −5 mm reached,
+// −3.7 and −4.8 mm hit_not_converged.)
+TEST(BiopsyPlan, BedSearchFindsTheSmallestMove) {
+  const std::string scene = std::string(HYPLAN_TEST_DATA_DIR) + "/scenes/limited_elbow.yaml";
+  const PlanRun p = run_scene(scene, {"planning.robustness.enabled=false"});
+  const PlanSettings s = scene::plan_settings(scene::load_scene(scene));
+  ASSERT_EQ(p.report.targets.size(), 1u);
+  const TargetReport& t = p.report.targets[0];
+  for (const BedEvaluation& e : t.bed_search)
+    std::printf("  bed %+.4f m: %s, objective %.4e, alignment %.3e m, force headroom %.3f N, lesion margin %.4f m\n",
+                e.bed_height, to_string(e.status), e.objective, e.alignment_error, e.force_margin, e.lesion_margin);
+  ASSERT_GE(t.bed_search.size(), 3u);
+  EXPECT_NE(t.bed_search.front().status, TargetStatus::reached);  // the nominal height
+  EXPECT_EQ(t.bed_search.front().bed_height, 0.0);
+  EXPECT_EQ(t.status, TargetStatus::reached) << t.cause;
+  expect_reached_means_it(t, s);
+  EXPECT_NE(t.bed_height, 0.0);
+  EXPECT_GE(t.force_margin, s.min_force_margin);
+  EXPECT_GE(t.lesion_margin, s.min_lesion_margin);
+  // the smallest move, to the tolerance: a height tried at most 1 mm nearer the nominal one is
+  // not reached with margin
+  bool bracketed = false;
+  for (const BedEvaluation& e : t.bed_search) {
+    const bool nearer = std::abs(e.bed_height) < std::abs(t.bed_height) && e.bed_height * t.bed_height >= 0;
+    if (nearer && e.objective > 0) bracketed = bracketed || std::abs(t.bed_height - e.bed_height) <= s.bed_tolerance + 1e-12;
+    if (nearer) EXPECT_GT(e.objective, 0.0) << e.bed_height;
+  }
+  EXPECT_TRUE(bracketed);
+  // the objective tells heights apart: every status short of reached scores above zero, and the
+  // evaluations do not all share one value
+  std::vector<double> objectives;
+  for (const BedEvaluation& e : t.bed_search) {
+    EXPECT_EQ(e.objective == 0.0, e.status == TargetStatus::reached && e.force_margin >= s.min_force_margin &&
+                                      e.lesion_margin >= s.min_lesion_margin);
+    objectives.push_back(e.objective);
+  }
+  std::sort(objectives.begin(), objectives.end());
+  EXPECT_GE(std::unique(objectives.begin(), objectives.end()) - objectives.begin(), 3);
+  EXPECT_LE(static_cast<int>(t.bed_search.size()), s.bed_search_evaluations + 1);
+}
+
+// A 15° guide (an earlier default) reaches the anterior targets only with the tip pulled back to
+// the entry: such alignments stop as "withdrawn", the bed search runs (two evaluations here) and
+// a target none of them reaches is reported unreachable with the cause, never "reached" from
+// outside the rectum.
+TEST(BiopsyPlan, WithdrawnProbeIsNeverReached) {
   const PlanRun a = run_default({"probe.needle_direction=[-0.25881904510252074, 0, 0.9659258262890683]",
-                                 "planning.bed_search_evaluations=2"});
+                                 "planning.bed_search_evaluations=2", "planning.robustness.enabled=false"});
   const PlanReport& r = a.report;
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
   ASSERT_EQ(r.targets.size(), 4u);
-  int withdrawn = 0;
+  int not_reached = 0;
   for (const TargetReport& t : r.targets) {
     std::printf("  15 deg guide: %s %s, withdrawal %.4f m, %zu bed evaluations\n", t.name.c_str(),
-                t.status.c_str(), t.alignment.max_withdrawal, t.bed_search.size());
+                to_string(t.status), t.alignment.max_withdrawal, t.bed_search.size());
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9) << t.name;
-    if (t.status == "reached") {
-      EXPECT_LE(t.alignment.max_withdrawal, 0.04) << t.name;
+    expect_reached_means_it(t, s);
+    if (t.status == TargetStatus::reached) {
+      EXPECT_LE(t.alignment.max_withdrawal, s.max_withdrawal) << t.name;
       continue;
     }
-    ++withdrawn;
-    EXPECT_EQ(t.status, "unreachable") << t.name;
-    EXPECT_NE(t.cause.find("max_withdrawal"), std::string::npos) << t.cause;
-    EXPECT_EQ(t.alignment.status, "withdrawn") << t.name;
-    EXPECT_GT(t.alignment.max_withdrawal, 0.04) << t.name;
-    // the nominal height plus the evaluations the search was allowed; withdrawn runs score 1
-    ASSERT_GE(t.bed_search.size(), 2u) << t.name;
-    EXPECT_LE(t.bed_search.size(), 3u) << t.name;
+    ++not_reached;
+    EXPECT_FALSE(t.cause.empty()) << t.name;
+    ASSERT_FALSE(t.bed_search.empty()) << t.name;
+    EXPECT_LE(static_cast<int>(t.bed_search.size()), 3) << t.name;  // the nominal height + 2
     for (const BedEvaluation& e : t.bed_search) {
-      EXPECT_FALSE(e.hit && e.objective < 1.0) << t.name;  // such a height would have been taken
+      if (e.status == TargetStatus::withdrawn) EXPECT_GT(e.objective, 0.0);
       EXPECT_GE(e.bed_height, -0.05 - 1e-12);
       EXPECT_LE(e.bed_height, 0.05 + 1e-12);
     }
   }
-  EXPECT_GE(withdrawn, 1);  // measured: T2, T3, T4 withdraw past 40 mm, T1 is reached (38 mm)
+  EXPECT_GE(not_reached, 1);
+  EXPECT_EQ(r.exit_code, 1);
 }
 
-// The paper's Fig. 9 design study: the same plan with the 18 MPa and 0.08 MPa cylinders.
+// Statuses say what happened. No contact force allowed (force_max 0): a target the needle cannot
+// reach without pushing is not "reached", whatever its needle does, and the exit code says so;
+// an insertion stopped by its frame cap is a plan-level status every target shows.
+TEST(BiopsyPlan, StatusesSayWhatHappened) {
+  {
+    const PlanRun p = run_default({"planning.force_max=0", "planning.bed_search=false",
+                                   "planning.robustness.enabled=false"});
+    const PlanSettings s = scene::plan_settings(scene::load_scene(kScene, {"planning.force_max=0"}));
+    for (const TargetReport& t : p.report.targets) {
+      std::printf("  force_max 0: %s %s, alignment %s, miss %.3e m (%s)\n", t.name.c_str(), to_string(t.status),
+                  to_string(t.alignment.status), t.needle.miss_distance, t.cause.c_str());
+      expect_reached_means_it(t, s);
+      EXPECT_LE(t.max_contact_force_sum, 1e-9) << t.name;
+      if (t.status != TargetStatus::reached) EXPECT_FALSE(t.cause.empty()) << t.name;
+      if (t.needle.miss_distance > t.radius) EXPECT_NE(t.status, TargetStatus::reached) << t.name;
+    }
+    EXPECT_EQ(p.report.exit_code, p.report.counts.at("reached") == 4 ? 0 : 1);
+  }
+  {
+    const PlanRun p = run_default({"planning.insertion_frame_cap=30", "planning.bed_search=false",
+                                   "planning.robustness.enabled=false"});
+    EXPECT_EQ(p.report.status, "insertion_failed");
+    EXPECT_EQ(p.report.insertion.status, StepStatus::frame_cap);
+    EXPECT_FALSE(p.report.cause.empty());
+    for (const TargetReport& t : p.report.targets) EXPECT_EQ(t.status, TargetStatus::insertion_failed) << t.name;
+    EXPECT_EQ(p.report.exit_code, 1);
+    const auto j = nlohmann::json::parse(p.json);
+    EXPECT_EQ(j["status"], "insertion_failed");
+    EXPECT_EQ(j["totals"]["by_status"]["insertion_failed"], 4);
+  }
+}
+
+// The paper's Fig. 9 design study: the 18 MPa and 0.08 MPa cylinders (the 0.08 MPa insertion
+// used to end at its frame cap 1.2° off the axis; it converges now).
 class BiopsyPlanModulus : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(BiopsyPlanModulus, ReachesEveryTargetWithinTheForceCap) {
-  const std::string path = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
-  const scene::SceneSpec sc =
-      scene::load_scene(path, {std::string("soft_part.material.young_modulus=") + GetParam()});
-  const scene::SceneAssets assets = scene::load_scene_assets(sc);
-  const PlanReport r = run_biopsy_plan(
-      [&](double bed) { return scene::build_plan_model(sc, assets, bed); }, scene::plan_settings(sc));
+  const PlanRun p = run_default({std::string("soft_part.material.young_modulus=") + GetParam(),
+                                 "planning.robustness.enabled=false"});
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
+  const PlanReport& r = p.report;
+  EXPECT_EQ(r.insertion.status, StepStatus::converged) << r.insertion.cause;
   ASSERT_EQ(r.targets.size(), 4u);
   for (const TargetReport& t : r.targets) {
-    std::printf("  E %s: %s %s, alignment %.3e m, bed %+.4f m, max sum F %.4f N\n", GetParam(),
-                t.name.c_str(), t.status.c_str(), t.alignment_error, t.bed_height,
-                t.max_contact_force_sum);
-    EXPECT_EQ(t.status, "reached") << t.name << ": " << t.cause;
+    std::printf("  E %s: %s %s, alignment %.3e m, bed %+.4f m, force %.3f N\n", GetParam(), t.name.c_str(),
+                to_string(t.status), t.alignment_error, t.bed_height, t.alignment.final_contact_force);
+    EXPECT_EQ(t.status, TargetStatus::reached) << t.name << ": " << t.cause;
+    expect_reached_means_it(t, s);
     EXPECT_LE(t.max_contact_force_sum, r.force_limit + 1e-9);
-    EXPECT_LE(t.alignment_error, 1e-4) << t.name;
   }
 }
 

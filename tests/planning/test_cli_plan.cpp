@@ -4,6 +4,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdlib>
@@ -24,7 +25,8 @@ const std::string kCli = HYPLAN_CLI;
 const std::string kScene = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
 // quick settings: no bed search, short alignment
 const std::string kQuick =
-    " --set planning.bed_search=false --set planning.alignment_frame_cap=40 --set planning.insertion_frame_cap=120";
+    " --set planning.bed_search=false --set planning.alignment_frame_cap=40 --set planning.insertion_frame_cap=120"
+    " --set planning.robustness.enabled=false";
 
 int run(const std::string& cmd) {
   const int rc = std::system((cmd + " > /dev/null 2>&1").c_str());
@@ -43,12 +45,18 @@ TEST(CliPlan, WritesReportVtkAndGltfAndExitsWithTheStatus) {
   const fs::path out = tmpdir("plan");
   const int rc = run(kCli + " plan " + kScene + " --out " + out.string() + kQuick + " --vtk-every 20 --quiet");
   const auto j = nlohmann::json::parse(slurp(out / "report.json"));
-  EXPECT_EQ(j["format"], 1);
+  EXPECT_EQ(j["format"], 2);
   EXPECT_TRUE(j["complete"].get<bool>());
-  const int reached = j["totals"]["reached"], unreachable = j["totals"]["unreachable"],
-            failed = j["totals"]["failed"];
-  EXPECT_EQ(reached + unreachable + failed, 4);
-  EXPECT_EQ(rc, failed ? 3 : unreachable ? 1 : 0);
+  int counted = 0, expected_rc = 0;
+  for (const auto& [word, n] : j["totals"]["by_status"].items()) counted += n.get<int>();
+  EXPECT_EQ(counted, 4);
+  for (const auto& t : j["targets"]) {
+    const std::string status = t["status"];
+    const int code = status == "reached" ? 0 : status == "failed" ? 3 : status == "interrupted" ? 130 : 1;
+    expected_rc = std::max(expected_rc, code);
+  }
+  EXPECT_EQ(rc, expected_rc);
+  EXPECT_EQ(rc, j["exit_code"].get<int>());
   for (const auto& t : j["targets"]) {
     EXPECT_LE(t["max_contact_force_sum_N"].get<double>(), j["force_limit_N"].get<double>() + 1e-9);
     EXPECT_TRUE(fs::exists(out / ("final_" + t["name"].get<std::string>() + ".glb")));
@@ -145,18 +153,23 @@ int interrupted_cli(const std::vector<std::string>& args) {
 
 TEST(CliPlan, SigintWritesAnIncompleteReport) {
   const fs::path out = tmpdir("sigint");
-  // an alignment tolerance no frame meets keeps every target running to its frame cap, here
-  // 100000 frames (minutes at ~1 ms a frame): the signal after 2.5 s always finds the plan running.
-  // (With the default 400-frame cap the plan took ~10 s when this test was written, and under
-  // 2.5 s once frames got faster, so the test no longer depends on the frame time.)
+  // a rest window no plan fills and a stall count no plan reaches keep every target running to
+  // its frame cap, here 100000 frames (minutes at ~1 ms a frame): the signal after 2.5 s always
+  // finds the plan running, whatever the frame time
   const int status = interrupted_cli({"plan", kScene, "--out", out.string(), "--no-vtk", "--quiet",
-                                      "--set", "planning.alignment_tolerance=1e-12", "--set",
+                                      "--set", "planning.rest_frames=100000000", "--set",
+                                      "planning.stall_frames=100000000", "--set",
                                       "planning.alignment_frame_cap=100000", "--set",
                                       "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "report.json"));  // complete JSON, not half-written
   EXPECT_FALSE(j["complete"].get<bool>());
+  EXPECT_EQ(j["status"], "interrupted");
+  EXPECT_EQ(j["exit_code"], 130);
+  // every target is listed, those not planned as interrupted
+  ASSERT_EQ(j["targets"].size(), 4u);
+  EXPECT_EQ(j["targets"][3]["status"], "interrupted");
   EXPECT_FALSE(fs::exists(out / "report.json.tmp"));
   fs::remove_all(out);
 }
@@ -167,8 +180,9 @@ TEST(CliSweep, SigintWritesAnIncompleteSummary) {
   const fs::path out = tmpdir("sweep_sigint");
   const int status = interrupted_cli(
       {"sweep", kScene, "--out", out.string(), "--quiet", "--threads", "1", "--set",
-       "soft_part.material.young_modulus=0.8e6,18e6", "--set", "planning.alignment_tolerance=1e-12",
-       "--set", "planning.alignment_frame_cap=100000", "--set", "planning.bed_search=false"});
+       "soft_part.material.young_modulus=0.8e6,18e6", "--set", "planning.rest_frames=100000000",
+       "--set", "planning.stall_frames=100000000", "--set", "planning.alignment_frame_cap=100000",
+       "--set", "planning.bed_search=false"});
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "summary.json"));
@@ -206,8 +220,10 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
   if (j["tissue_factorizations"].get<long>() == 0) {
     EXPECT_EQ(j["split_median_ms"]["factorization_tissue"].get<double>(), 0.0);
   }
-  EXPECT_EQ(j["tissue_factorizations"].get<long>() + j["tissue_assemblies_skipped"].get<long>(), 12)
-      << "each frame assembles the tissue once: factorized or returned at once";
+  EXPECT_EQ(j["tissue_factorizations"].get<long>() + j["tissue_assemblies_skipped"].get<long>(),
+            j["frames_tried"].get<long>())
+      << "each frame tried assembles the tissue once: factorized or returned at once";
+  EXPECT_EQ(j["frames_tried"].get<long>(), 12);  // (the insertion rejects no frame)
   for (const char* side : {"arm", "tissue"}) {
     EXPECT_GT(j["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
     EXPECT_NE(j["factors"][side]["kernel"].get<std::string>().find("supernodal"), std::string::npos) << side;
@@ -220,11 +236,14 @@ TEST(CliBench, PrintsTheFramesItRanAndRejectsBadScenes) {
   EXPECT_TRUE(!wide || j["cpu"]["avx512f"].get<bool>());
   EXPECT_EQ(j["factors"]["tissue"]["kernel"].get<std::string>().find("avx512f") != std::string::npos,
             wide && j["cpu"]["avx2_fma"].get<bool>());
-  // into the first alignment (the insertion takes 66 frames): the factors are the target's
+  // into the first alignment (the insertion takes 72 frames): the factors are the target's; the
+  // alignment's step control may try more frames than it keeps
   ASSERT_EQ(hyplan::test::run(kCli + " bench " + kScene + " --frames 80", printed), 0);
   const auto j80 = nlohmann::json::parse(printed);
   EXPECT_EQ(j80["frames"], 80);
-  EXPECT_EQ(j80["tissue_factorizations"].get<long>() + j80["tissue_assemblies_skipped"].get<long>(), 80);
+  EXPECT_EQ(j80["tissue_factorizations"].get<long>() + j80["tissue_assemblies_skipped"].get<long>(),
+            j80["frames_tried"].get<long>());
+  EXPECT_GE(j80["frames_tried"].get<long>(), 80);
   for (const char* side : {"arm", "tissue"}) EXPECT_GT(j80["factors"][side]["nnz_L"].get<double>(), 0.0) << side;
   EXPECT_EQ(run(kCli + " bench " + kScene + " --set patient.grid_nodes=[1,2,3]"), 2);
   EXPECT_EQ(run(kCli + " bench " + (out / "missing.yaml").string()), 2);

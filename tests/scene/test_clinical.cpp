@@ -93,12 +93,12 @@ void expect_same_targets(const std::vector<TargetSpec>& a, const std::vector<Tar
 }
 
 PlanReport quick_plan(const fs::path& scene, const std::vector<std::string>& extra = {}) {
-  std::vector<std::string> o{"planning.bed_search=false", "planning.alignment_frame_cap=60"};
+  std::vector<std::string> o{"planning.bed_search=false", "planning.alignment_frame_cap=60",
+                             "planning.robustness.enabled=false"};
   o.insert(o.end(), extra.begin(), extra.end());
   const SceneSpec sc = load_scene(scene.string(), o);
   const SceneAssets assets = load_scene_assets(sc);
-  return run_biopsy_plan([&](double bed) { return build_plan_model(sc, assets, bed); },
-                         plan_settings(sc));
+  return run_biopsy_plan(plan_model_factory(sc, assets), plan_settings(sc));
 }
 
 }  // namespace
@@ -165,13 +165,13 @@ TEST(ClinicalExample, MarkupsTargetsEqualTheMetreScenesTo1e9) {
 TEST(ClinicalExample, PlansLikeTheMetreScene) {
   const PlanReport a = quick_plan(kMetreScene), b = quick_plan(kMmScene);
   const PlanReport base = quick_plan(kMetreScene, {"patient.bed_height=1e-9"});
-  EXPECT_EQ(a.insertion.status, "converged");
+  EXPECT_EQ(a.insertion.status, StepStatus::converged);
   EXPECT_EQ(a.insertion.status, b.insertion.status);
   EXPECT_EQ(a.insertion.frames, b.insertion.frames);
   EXPECT_NEAR(a.insertion.final_error, b.insertion.final_error, 1e-8);
   std::printf("  insertion: metre %s, %d frames, tip error %.4e m | mm/LPS %s, %d frames, %.4e m\n",
-              a.insertion.status.c_str(), a.insertion.frames, a.insertion.final_error,
-              b.insertion.status.c_str(), b.insertion.frames, b.insertion.final_error);
+              to_string(a.insertion.status), a.insertion.frames, a.insertion.final_error,
+              to_string(b.insertion.status), b.insertion.frames, b.insertion.final_error);
   ASSERT_EQ(a.targets.size(), b.targets.size());
   ASSERT_EQ(a.targets.size(), base.targets.size());
   for (std::size_t i = 0; i < a.targets.size(); ++i) {
@@ -179,8 +179,8 @@ TEST(ClinicalExample, PlansLikeTheMetreScene) {
     std::printf(
         "  %s: metre %s (align %.3e m, miss %.3e m) | mm/LPS %s (align %.3e m, miss %.3e m)"
         " | metre, bed +1e-9 m: %s (align %.3e m, miss %.3e m)\n",
-        ta.name.c_str(), ta.status.c_str(), ta.alignment_error, ta.needle.miss_distance,
-        tb.status.c_str(), tb.alignment_error, tb.needle.miss_distance, tc.status.c_str(),
+        ta.name.c_str(), to_string(ta.status), ta.alignment_error, ta.needle.miss_distance,
+        to_string(tb.status), tb.alignment_error, tb.needle.miss_distance, to_string(tc.status),
         tc.alignment_error, tc.needle.miss_distance);
     EXPECT_EQ(ta.name, tb.name);
     EXPECT_EQ(ta.status, tb.status) << ta.name;
@@ -193,7 +193,7 @@ TEST(ClinicalExample, PlansLikeTheMetreScene) {
     EXPECT_EQ(ta.center_image, ta.center_P);
     EXPECT_LE((tb.center_image - to_lps_mm(ta.center_P)).cwiseAbs().maxCoeff(), 1e-9);  // mm
   }
-  EXPECT_EQ(a.targets[0].status, "reached");
+  EXPECT_EQ(a.targets[0].status, TargetStatus::reached);
   const auto j = nlohmann::json::parse(report_to_json(b, "mm.yaml", false));
   EXPECT_EQ(j["targets"][0]["image_frame"], "LPS mm");
   EXPECT_EQ(j["targets"][0]["center_image"].size(), 3u);

@@ -167,6 +167,27 @@ void expect_same(const SceneSpec& a, const SceneSpec& b) {
   EXPECT_EQ(la.bed_search, lb.bed_search);
   EXPECT_EQ(la.bed_search_evaluations, lb.bed_search_evaluations);
   EXPECT_EQ(la.rest_velocity_tol, lb.rest_velocity_tol);
+  EXPECT_EQ(la.rest_tip_step, lb.rest_tip_step);
+  EXPECT_EQ(la.rest_target_step, lb.rest_target_step);
+  EXPECT_EQ(la.rest_frames, lb.rest_frames);
+  EXPECT_EQ(la.stall_frames, lb.stall_frames);
+  EXPECT_EQ(la.force_weight, lb.force_weight);
+  EXPECT_EQ(la.motion_weight, lb.motion_weight);
+  EXPECT_EQ(la.depth_range, lb.depth_range);
+  EXPECT_EQ(la.max_penetration, lb.max_penetration);
+  EXPECT_EQ(la.max_withdrawal, lb.max_withdrawal);
+  EXPECT_EQ(la.bed_step, lb.bed_step);
+  EXPECT_EQ(la.bed_tolerance, lb.bed_tolerance);
+  EXPECT_EQ(la.min_force_margin, lb.min_force_margin);
+  EXPECT_EQ(la.min_lesion_margin, lb.min_lesion_margin);
+  EXPECT_EQ(la.robustness.enabled, lb.robustness.enabled);
+  EXPECT_EQ(la.robustness.tissue_modulus_scales, lb.robustness.tissue_modulus_scales);
+  EXPECT_EQ(la.robustness.prostate_modulus_scales, lb.robustness.prostate_modulus_scales);
+  EXPECT_EQ(la.robustness.cylinder_modulus_scales, lb.robustness.cylinder_modulus_scales);
+  EXPECT_EQ(la.robustness.registration_offset, lb.robustness.registration_offset);
+  EXPECT_EQ(la.robustness.settle_frame_cap, lb.robustness.settle_frame_cap);
+  EXPECT_EQ(a.probe.contact_sides, b.probe.contact_sides);
+  EXPECT_EQ(a.probe.contact_side_angle, b.probe.contact_side_angle);
 }
 
 /// A scratch directory laid out like the repository (robots/, scenes/, meshes/) with the test
@@ -344,7 +365,18 @@ TEST(SceneLoad, MinimalSceneTakesTheDesignDefaults) {
   EXPECT_EQ(s.planning.force_max, 5.0);
   EXPECT_FALSE(s.planning.force_min.has_value());
   EXPECT_TRUE(s.planning.bed_search);
-  EXPECT_EQ(s.planning.bed_search_evaluations, 12);
+  EXPECT_EQ(s.planning.bed_search_evaluations, 16);
+  // the alignment's secondary objective, rest rules and certificate (docs/scene-format.md)
+  EXPECT_EQ(s.planning.force_weight, 1e-4);
+  EXPECT_EQ(s.planning.motion_weight, 1e-3);
+  EXPECT_FALSE(s.planning.depth_range.has_value());
+  EXPECT_EQ(s.planning.rest_tip_step, 1e-5);
+  EXPECT_EQ(s.planning.rest_frames, 10);
+  EXPECT_EQ(s.planning.max_penetration, 1e-4);
+  EXPECT_TRUE(s.planning.robustness.enabled);
+  EXPECT_EQ(s.planning.robustness.tissue_modulus_scales, (std::vector<double>{0.5, 2.0}));
+  EXPECT_EQ(s.planning.robustness.registration_offset, 0.002);
+  EXPECT_EQ(s.probe.contact_sides, 6);
 }
 
 TEST(SceneLoad, ParseFromTextResolvesAgainstTheGivenPath) {

@@ -11,8 +11,9 @@
 /// lumen surface with the usual outward orientation (positive signed volume, see mesh_check) needs
 /// ContactOptions::flip_normals = true.
 ///
-/// Gap: δ = n·(x_i − x_wall) − r, with x_wall the closest point of the wall to x_i. δ > 0 is
-/// separation, δ < 0 penetration.
+/// Gap: δ = n·(x_i − x_wall) − r, with x_wall the closest point of the wall to x_i and n the face
+/// normal (or, with ContactOptions::edge_normals, the direction from an edge or vertex closest
+/// point to x_i). δ > 0 is separation, δ < 0 penetration.
 
 #include <vector>
 
@@ -37,6 +38,12 @@ struct ContactOptions {
   /// per sample would let the frame push the probe through the side it does not see).
   int max_per_sample = 1;
   double side_angle = 1.0471975511965976;  ///< [rad] (60°)
+  /// A closest point on a triangle's edge or vertex takes the direction to the sample as its
+  /// normal and the distance as its gap (the distance to the triangle and its gradient, so the
+  /// frame's linearized gap is first-order exact); false: the face normal and the face plane's
+  /// gap everywhere, which counts the plane beyond the triangle's edges (a probe rolling off a
+  /// triangle is pushed by a plane it does not touch).
+  bool edge_normals = true;
 };
 
 struct Contact {

@@ -109,6 +109,11 @@ struct ArmWorkspace {
   Mat6 M_probe;      ///< probe spatial inertia about P's origin (world axes)
   Vec6 tau_probe;    ///< gravity wrench minus gyroscopic bias at P's origin
   CholmodSolver chol;
+  /// Weight of the inertia and damping terms of every coordinate but the joints' own block
+  /// (M_q's joint-joint entries keep theirs): 1 for dynamics; 0 for static frames, where the
+  /// cylinder's free nodes and the probe reach their equilibrium for the frame's joints and
+  /// forces in one (Newton) step, while the joints keep a mass that regularizes their steps.
+  double inertia = 1.0;
   /// z_b = L⁻¹ P b, computed by assemble() with the factorization, valid while z_b_factor ==
   /// chol.factor_id() (forward_ready()).
   VecX z_b;

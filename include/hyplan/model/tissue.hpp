@@ -63,6 +63,11 @@ struct TissueWorkspace {
   VecX damping;                 ///< K_p (h d + c₂ v) + M_p (hα v) (scratch of assemble)
   std::vector<double> blocks;   ///< node-block accumulator of the rotated stiffness (scratch)
   CholmodSolver chol;
+  /// Weight of the inertia and damping terms in A_p and b_p: 1 for dynamics (backward Euler);
+  /// 0 for static frames, A_p = h² K_p and b_p = h f(p), so that with v = 0 one frame is a Newton
+  /// step to the static equilibrium (h Δv = K_p⁻¹ (f + f_ext)).
+  double inertia = 1.0;
+  double inertia_factored = 1.0;
   double h = 0;
   double t_factor_ms = 0;       ///< wall time of the last numeric factorization
   // The factored A_p (assemble): the rotations and h it was made with, the Tissue's id and chol's

@@ -15,6 +15,8 @@
 /// λ is in newtons (N·m for revolute actuators); rows are ordered [actuators, contacts,
 /// effectors]; only actuator and contact rows carry multipliers (λ_e = 0, paper §IV-A).
 
+#include <Eigen/Cholesky>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -24,6 +26,7 @@
 #include "hyplan/io/triangle_mesh.hpp"
 #include "hyplan/model/hybrid_arm.hpp"
 #include "hyplan/model/tissue.hpp"
+#include "hyplan/qp/active_set_qp.hpp"
 #include "hyplan/qp/qpcc.hpp"
 
 namespace hyplan {
@@ -69,11 +72,13 @@ struct EffectorTask {
   SE3 X_W_goal = SE3::Identity();  ///< tip_pose: goal pose of the probe tip frame in W
   double w_rot = 0.05;             ///< tip_pose: metres per radian of the rotation rows
   const mapping::BarycentricMapping* target = nullptr;  ///< needle_line: the target (1 point)
-  /// needle_line: a 4th row depth_weight·(s − preferred_depth), s = dᵀ(t − o) the target's depth
-  /// along the needle, so the plan ends with the target within the needle's reach (the line rows
-  /// leave the depth free). 0 disables. The reported effector error is the line rows only.
-  double depth_weight = 0.03;
-  double preferred_depth = 0.04;  ///< [m]
+  /// needle_line: the target's depth s = dᵀ(t − o) along the needle kept in [depth_min,
+  /// depth_max] at the end of every frame (a 4th, bounded row; the line rows leave the depth
+  /// free), when depth_max > depth_min. A frame that starts outside the range may not leave it
+  /// further, and an objective row (s − the range's nearest end) pulls it back in. The reported
+  /// effector error is the line rows only.
+  double depth_min = 0, depth_max = 0;  ///< [m]
+  bool has_depth_range() const { return kind == Kind::needle_line && depth_max > depth_min; }
 };
 
 /// Number of rows of δ_e that measure the task error (6 for tip_pose, 3 for needle_line).
@@ -83,9 +88,12 @@ struct FrameSettings {
   double h = 0.01;
   bool inverse = false;           ///< false: joints prescribed (direct); true: QPCC (inverse)
   /// Quasi-static frames (paper §II-A: "in the case of a quasi-static calculation, the state is
-  /// given by the position alone"): velocities are zeroed at the start of the frame, so each frame
-  /// is one backward-Euler step from rest — the mass acts as a proximal term and no momentum is
-  /// carried into the contacts. The planner uses it; the direct simulation does not.
+  /// given by the position alone"): velocities are zeroed at the start of the frame and the
+  /// inertia and damping of everything but the joints are dropped (TissueWorkspace::inertia,
+  /// ArmWorkspace::inertia = 0), so one frame is a Newton step to the static equilibrium of the
+  /// cylinder, the probe and the tissue for the frame's joints and contact forces; the joints keep
+  /// their mass, which bounds their step. Nothing is left to settle once the joints stop. The
+  /// planner uses it; the direct simulation (`hyplan simulate`) does not.
   bool quasi_static = false;
   VecX q_target;                  ///< direct: joint coordinates at the end of the frame
   double max_joint_step = 0.01;   ///< inverse: |Δq_r| per frame [rad]
@@ -93,11 +101,22 @@ struct FrameSettings {
   double force_max = 5.0;         ///< Σλ_c ≤ F_max [N]
   double force_min = 0.0;         ///< Σλ_c ≥ F_min while in contact [N]
   double epsilon = 1e-3;
-  /// inverse: weight [m/rad] of extra objective rows w·(δ_a − q_r) that keep the arm still where
-  /// the effector task leaves it free (needle depth and roll, the null space of a rank-2 task);
-  /// without them the ε-energy term slides the arm along that null space frame after frame. A
-  /// joint step of 0.01 rad costs as much as 0.01·w metres of effector error. 0 disables.
+  /// inverse: the energy term measures the actuation's change from the last frame,
+  /// (λ_a − λ_a,prev)ᵀ W_aa (λ_a − λ_a,prev), instead of λ_aᵀ W_aa λ_a: it still regularizes every
+  /// step, but vanishes at rest, so it neither biases where the arm settles nor drives it along
+  /// the task's null space (a soft cylinder lets the wrist turn while the probe holds its pose).
+  bool energy_about_previous = false;
+  /// inverse: weight w [m/rad] of objective rows w·(δ_a − q_ref) below the task rows: with
+  /// joint_reference empty q_ref is the frame's own q_r (a proximal term that vanishes at rest:
+  /// it keeps the arm still where the task leaves it free); the alignment gives the inserted
+  /// pose (the least joint motion from it, a secondary objective). 0 disables.
   double joint_motion_weight = 0.002;
+  VecX joint_reference;  ///< #k or empty
+  /// inverse: an objective row force_weight·Σλ_c [m/N] below the task rows: the least total
+  /// contact force (a squared sum: least where the task and the other rows allow). 0 disables.
+  double force_weight = 0.0;
+  /// inverse: ρ·max|Q_ii| ‖λ_c‖² in the QPCC objective (QpccProblem::contact_regularization).
+  double contact_regularization = 1e-9;
   constraint::GsSettings gs{1e-10, 2000, 1e30};
   qp::QpccSettings qpcc;
 };
@@ -107,6 +126,10 @@ struct FrameReport {
   int num_actuators = 0, num_contacts = 0, num_effector_rows = 0;
   double effector_error = 0;     ///< ‖δ_e‖ at the start of the frame [m]
   double effector_error_predicted = 0;  ///< ‖δ_e‖ predicted at the end of the frame [m]
+  /// inverse, with contacts: the prediction for the joints held at their angles (the contact
+  /// solution the QPCC starts from), whatever the force cap says of it
+  bool hold_predicted = false;
+  double effector_error_hold = 0, contact_force_sum_hold = 0;
   double contact_force_sum = 0;  ///< Σλ_c [N]
   double min_gap = 0;            ///< smallest contact gap at the start of the frame [m]
   std::string solver;            ///< "gauss_seidel", "gauss_seidel+qp" (QP finish) or "qpcc"
@@ -134,6 +157,9 @@ struct FrameWorkspace {
   bool bvh_built = false;
   Eigen::SparseMatrix<double, Eigen::RowMajor, int> wall_weights;  // the wall map's weights, by vertex (set with bvh)
   std::vector<Contact> contacts;
+  /// What `contacts` were detected for (a fingerprint of the probe pose and the tissue positions;
+  /// 0: nothing): contact_min_gap leaves them for the next frame on the same state.
+  std::uint64_t contacts_key = 0;
   VecX z_q, z_p;  // L⁻¹ P b of each side, then with the corrective right-hand side added
   /// One side's constraint rows [actuators, contacts, effectors] over the columns they touch
   /// (the arm: joints and probe twist; the tissue: the grid nodes of the contact triangles and
@@ -159,7 +185,8 @@ struct FrameWorkspace {
     Path path = none;        // which form of Y = L⁻¹ P B the side's solver holds (frame.cpp)
     std::vector<int> rows;   // non-zero rows
     std::vector<double> ht;  // H_Sᵀ over the non-zero rows (room for all coordinates × rows)
-    MatX E, Z, ZH, G, Wside;
+    std::vector<double> e_buf, z_buf, zh_buf, g_buf;  // E, Z, Z H_Sᵀ, G (grown, never shrunk)
+    MatX Wside;
   };
   Compliance cq, cp;
   MatX W;
@@ -170,6 +197,12 @@ struct FrameWorkspace {
   VecX u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, qlo, qhi;
   constraint::GsResult gs_result;
   MatX Heq, Hep;
+  Eigen::LLT<MatX> hold_llt;  // the joints-held contact guess of the QPCC
+  MatX hold_Y, hold_Wr;
+  VecX hold_r, lambda_hold;
+  qp::QpProblem hold_qp;      // its reduced contact LCP as a convex QP
+  qp::ActiveSetQp hold_solver;
+  qp::QpResult hold_result;
   std::vector<constraint::RowType> types;
   qp::QpccProblem qpcc;
   /// The QPCC's solver and scratch, reused every frame; every frame still starts cold
@@ -189,6 +222,10 @@ FrameWorkspace make_frame_workspace(const CoupledSystem& sys, const FrameWorkspa
 /// for tests and for the plan's stopping rules.
 void effector_rows(const CoupledSystem& sys, const CoupledState& s, const EffectorTask& task,
                    VecX& delta, MatX& Hq, MatX& Hp);
+
+/// The smallest gap of the probe's contacts with the wall at state s [m] (+∞ without contacts):
+/// the penetration a frame left behind, when negative. Uses (and overwrites) ws's collision data.
+double contact_min_gap(const CoupledSystem& sys, const CoupledState& s, FrameWorkspace& ws);
 
 FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSettings& settings,
                        const EffectorTask& task, FrameWorkspace& ws);

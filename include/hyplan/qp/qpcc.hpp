@@ -7,11 +7,18 @@
 /// constraint displacements δ_• = W_• λ + δ⁰_• (W_• the rows of the compliance W for the effector,
 /// actuator and contact rows, all k + c columns):
 ///
-///     minimize   ‖δ_e‖² + ε_s λ_aᵀ W_aa λ_a = λᵀQλ + 2 δ⁰_eᵀ W_e λ + ‖δ⁰_e‖²,
-///                Q = W_eᵀW_e + ε (‖W_eᵀW_e‖∞ / ‖W_aa‖∞) W_aa  (W_aa in the λ_a block)
+///     minimize   ‖δ_e‖² + ε_s (λ_a − λ_r)ᵀ W_aa (λ_a − λ_r) + ρ_s ‖λ_c‖²,
+///                ε_s = ε ‖W_eᵀW_e‖∞ / ‖W_aa‖∞  (W_aa in the λ_a block), ρ_s = ρ max_i |Q_ii|,
+///                λ_r = 0 (the paper's actuator energy) unless the caller gives a reference (e.g. the
+///                last frame's actuation: the energy of its change, which vanishes at rest)
 ///     subject to 0 ≤ λ_c ⊥ δ_c ≥ 0                       (per contact: one branch or the other)
 ///                lo ≤ δ_a ≤ hi                           (joint limits ∩ per-frame step limits)
-///                Σλ_c ≤ F_max;  Σλ_c ≥ F_min while some contact is active.
+///                Σλ_c ≤ F_max;  Σλ_c ≥ F_min while some contact is active
+///                lo_g ≤ δ_g ≤ hi_g                       (optional general rows, δ_g = W_g λ + δ⁰_g).
+///
+/// Secondary goals are rows the caller appends to W_e below the task rows (e.g. a weighted Σλ_c,
+/// joint motion); ρ (default 0) picks the least-norm split of the forces that redundant contacts
+/// of a rigid body leave undetermined, which also keeps the branch QPs strictly convex.
 ///
 /// Each assignment of the contacts to {active: δ_c = 0, λ_c ≥ 0} / {inactive: λ_c = 0, δ_c ≥ 0}
 /// is a convex QP, solved with ActiveSetQp; all branch QPs share H and A (only bounds change), so
@@ -56,6 +63,10 @@ struct QpccProblem {
   /// Leading rows of W_e that define the energy term's scale ‖W_eᵀW_e‖∞ (−1: all). Callers that
   /// append secondary objective rows to W_e keep the scale of the task rows this way.
   int energy_scale_rows = -1;
+  double contact_regularization = 0.0;  ///< ρ ≥ 0 of the objective above
+  VecX lambda_a_ref;  ///< #k reference λ_r of the energy term [N, N·m], or empty (0)
+  MatX W_g;           ///< #g × (k + c) general rows (0 rows: none)
+  VecX delta0_g, g_lo, g_hi;  ///< #g: their free-motion values and bounds (±inf allowed)
   int k() const { return static_cast<int>(W_a.rows()); }
   int c() const { return static_cast<int>(W_c.rows()); }
 };
@@ -93,7 +104,7 @@ struct QpccResult {
   int qp_iterations = 0;       ///< sum of the branch QPs' working-set changes
   int qp_outer_iterations = 0; ///< sum of the branch QPs' proximal iterations
   double max_violation = 0;    ///< of the returned point: complementarity, δ_c ≥ 0, λ_c ≥ 0,
-                               ///< actuator bounds, force bounds (absolute)
+                               ///< actuator bounds, force bounds, general rows (absolute)
   std::string cause;
 };
 

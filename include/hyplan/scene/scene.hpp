@@ -79,6 +79,8 @@ struct ProbeSpec {
   Vec3 needle_direction{0.0, 0.0, 1.0};  ///< unit direction d in M (normalized on read; ≠ 0)
   double needle_max_depth = 0.08;        ///< needle segment length along d [m] > 0
   int collision_samples = 21;            ///< sample points along the probe axis, ≥ 2
+  int contact_sides = 6;                 ///< wall sides per sample (ContactOptions::max_per_sample) ≥ 1
+  double contact_side_angle = 0.08726646259971647;  ///< [rad] in (0, π): 5°, below the rectum mesh's 11.25° facets
 };
 
 /// How the scene's image data (organ meshes, markups targets) map to the patient frame P
@@ -153,6 +155,16 @@ struct WaypointSpec {
 };
 
 /// The plan parameters (DESIGN.md §4).
+/// planning.robustness (PlanSettings::robustness, docs/report-format.md).
+struct RobustnessSpec {
+  bool enabled = true;
+  std::vector<double> tissue_modulus_scales{0.5, 2.0};    ///< each > 0
+  std::vector<double> prostate_modulus_scales{0.5, 2.0};  ///< each > 0
+  std::vector<double> cylinder_modulus_scales{};          ///< each > 0
+  double registration_offset = 0.002;  ///< [m] ≥ 0
+  int settle_frame_cap = 100;          ///< ≥ 1
+};
+
 struct PlanningSpec {
   std::vector<WaypointSpec> insertion_waypoints;      ///< at least one
   double waypoint_step = 0.002;                       ///< goal advance per frame [m] > 0
@@ -167,9 +179,24 @@ struct PlanningSpec {
   double force_max = 5.0;             ///< Σλ_c ≤ F_max [N] > 0
   std::optional<double> force_min;    ///< Σλ_c ≥ F_min [N], 0 ≤ F_min < F_max
   bool bed_search = true;             ///< search the bed height for unreached targets
-  int bed_search_evaluations = 12;    ///< NLopt evaluations per target ≥ 1
+  int bed_search_evaluations = 16;    ///< plans per target in the bed search ≥ 1
   double rest_velocity_tol = 1e-3;    ///< "at rest": max |q̇_r| below this [rad/s] > 0
+  double rest_tip_step = 1e-5;        ///< and the probe tip moving at most this per frame [m] > 0
+  double rest_target_step = 1e-5;     ///< and the target moving at most this per frame [m] > 0
+  int rest_frames = 10;               ///< over this many frames in a row ≥ 1
+  int stall_frames = 60;              ///< PlanSettings::stall_frames ≥ 1
+  double force_weight = 1e-4;         ///< PlanSettings::force_weight [m/N] ≥ 0
+  double motion_weight = 1e-3;        ///< PlanSettings::motion_weight [m/rad] ≥ 0
+  /// [min, max] target depth along the needle [m], 0 ≤ min < max ≤ probe.needle_max_depth;
+  /// default [0.01, needle_max_depth − 0.005]
+  std::optional<std::array<double, 2>> depth_range;
+  double max_penetration = 1e-4;      ///< PlanSettings::max_penetration [m] > 0
   double max_withdrawal = 0.04;       ///< PlanSettings::max_withdrawal [m] >= 0
+  double bed_step = 0.01;             ///< PlanSettings::bed_step [m] > 0
+  double bed_tolerance = 0.001;       ///< PlanSettings::bed_tolerance [m] > 0
+  double min_force_margin = 0.25;     ///< PlanSettings::min_force_margin [N] ≥ 0
+  double min_lesion_margin = 0.002;   ///< PlanSettings::min_lesion_margin [m] ≥ 0
+  RobustnessSpec robustness;
 };
 
 /// A whole scene.

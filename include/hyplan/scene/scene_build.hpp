@@ -20,9 +20,13 @@ struct SceneAssets {
 
 SceneAssets load_scene_assets(const SceneSpec& scene);
 
-/// The models at bed height `bed_height` (z offset of P in W).
+/// The models at bed height `bed_height` (z offset of P in W), with the moduli of `variant`
+/// (the robustness certificate's perturbed cases) applied.
 std::unique_ptr<PlanModel> build_plan_model(const SceneSpec& scene, const SceneAssets& assets,
-                                            double bed_height);
+                                            double bed_height, const ModelVariant& variant = {});
+
+/// The plan's model factory over the scene (the spec and assets must outlive it).
+PlanModelFactory plan_model_factory(const SceneSpec& scene, const SceneAssets& assets);
 
 /// The planner's settings from the scene (DESIGN.md §4 rules).
 PlanSettings plan_settings(const SceneSpec& scene);

@@ -27,6 +27,8 @@ probe:
   needle_direction: [0, 0, 2]
   needle_max_depth: 0.07
   collision_samples: 11
+  contact_sides: 4
+  contact_side_angle: 0.1
 patient:
   grid_min: [-0.08, -0.08, -0.06]
   grid_max: [0.12, 0.08, 0.12]
@@ -68,3 +70,22 @@ planning:
   bed_search: false
   bed_search_evaluations: 8
   rest_velocity_tol: 2e-3
+  rest_tip_step: 2e-5
+  rest_target_step: 3e-5
+  rest_frames: 8
+  stall_frames: 40
+  force_weight: 2e-4
+  motion_weight: 5e-4
+  depth_range: [0.015, 0.07]
+  max_penetration: 2e-4
+  bed_step: 0.005
+  bed_tolerance: 0.002
+  min_force_margin: 0.5
+  min_lesion_margin: 0.001
+  robustness:
+    enabled: false
+    tissue_modulus_scales: [0.7, 1.5]
+    prostate_modulus_scales: [0.5]
+    cylinder_modulus_scales: [0.8, 1.2]
+    registration_offset: 0.003
+    settle_frame_cap: 50

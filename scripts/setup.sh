@@ -11,7 +11,7 @@ BUILD_DIR="${BUILD_DIR:-$here/build}"
 packages=(build-essential cmake ninja-build pkg-config
   libeigen3-dev libsuitesparse-dev liburdfdom-dev libassimp-dev libnlopt-cxx-dev
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
-  calculix-ccx)
+  calculix-ccx python3-jsonschema)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

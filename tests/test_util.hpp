@@ -64,6 +64,17 @@ inline int run(const std::string& cmd, std::string& out) {
   return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
+/// Validates a plan report against docs/report.schema.json with scripts/validate_report.py under
+/// Debian's /usr/bin/python3 (python3-jsonschema, installed by scripts/setup.sh): "" when valid,
+/// else what the validator printed (with its exit code).
+inline std::string report_schema_violations(const std::filesystem::path& report) {
+  const std::string cmd = std::string("/usr/bin/python3 ") + HYPLAN_SOURCE_DIR + "/scripts/validate_report.py '" +
+                          report.string() + "' 2>&1";
+  std::string out;
+  const int rc = run(cmd, out);
+  return rc == 0 ? std::string() : "exit " + std::to_string(rc) + ": " + out;
+}
+
 /// The whole file as bytes ("" if it cannot be read).
 inline std::string slurp(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

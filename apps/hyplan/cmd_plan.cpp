@@ -40,22 +40,27 @@ void add_plan(CLI::App& app) {
   struct Args {
     std::string scene, out = "hyplan_out";
     std::vector<std::string> set;
-    bool quiet = false, no_vtk = false;
+    bool quiet = false, no_vtk = false, no_certificate = false;
     int vtk_every = 10;
   };
   auto a = std::make_shared<Args>();
   CLI::App* c = app.add_subcommand(
       "plan",
-      "Plan the whole biopsy for every target of a scene: insertion, alignment, needle shot, and a "
-      "bed-height search for targets missed at the scene's bed height. Writes DIR/report.json "
-      "(docs/report-format.md), ParaView series under DIR/vtk/ and the final configuration of "
-      "each target as DIR/final_<target>.glb. Exit code 0: all reached; 1: some unreachable; 2: "
-      "bad input; 3: numerical failure; 130: interrupted (the report says \"complete\": false).");
+      "Plan the whole biopsy for every target of a scene: insertion, alignment (at rest, with the "
+      "least contact force that keeps the needle on the target), needle shot; the smallest bed "
+      "move for a target not reached at the scene's bed height; a robustness certificate of every "
+      "reached target (its plan replayed on perturbed patient models). Writes DIR/report.json "
+      "(docs/report-format.md: every status and its exit code), ParaView series under DIR/vtk/ "
+      "and the final configuration of each target as DIR/final_<target>.glb. Exit code 0: every "
+      "target reached; 1: some target not reached (its status says why); 2: bad input; 3: "
+      "numerical failure; 130: interrupted (the report says \"complete\": false).");
   c->add_option("SCENE", a->scene, "scene file (YAML, docs/scene-format.md)")->required();
   c->add_option("--out,-o", a->out, "output directory")->capture_default_str();
   c->add_option("--set", a->set, "override a scene field: path=value (repeatable)");
   c->add_flag("--quiet,-q", a->quiet, "no progress on stderr");
   c->add_flag("--no-vtk", a->no_vtk, "do not write the ParaView series");
+  c->add_flag("--no-certificate", a->no_certificate,
+              "skip the robustness certificate (the same as --set planning.robustness.enabled=false)");
   c->add_option("--vtk-every", a->vtk_every, "write every N-th frame to the ParaView series")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -63,7 +68,9 @@ void add_plan(CLI::App& app) {
     PlanOptions opt;
     // first: a Ctrl-C while the scene and its meshes load still ends in an incomplete report
     opt.interrupt = install_sigint_handler();
-    const scene::SceneSpec sc = scene::load_scene(a->scene, a->set);
+    std::vector<std::string> set = a->set;
+    if (a->no_certificate) set.push_back("planning.robustness.enabled=false");
+    const scene::SceneSpec sc = scene::load_scene(a->scene, set);
     const scene::SceneAssets assets = scene::load_scene_assets(sc);
     std::filesystem::create_directories(a->out);
     if (!a->quiet) opt.progress = [](const std::string& s) { std::cerr << "hyplan: " << s << "\n"; };

@@ -6,10 +6,11 @@
 
 namespace hyplan::cli {
 
-/// Exit codes of DESIGN.md §4.
+/// Exit codes (docs/report-format.md has the table of target statuses behind them).
 enum ExitCode : int {
   kExitOk = 0,
-  kExitSomeUnreachable = 1,
+  kExitSomeUnreachable = 1,  ///< a plan outcome short of reached; `diff`: the reports differ
+  kExitDiffers = 1,
   kExitBadInput = 2,
   kExitFailed = 3,
   kExitInterrupted = 130,
@@ -35,6 +36,8 @@ void add_sweep(CLI::App& app);
 void add_simulate(CLI::App& app);
 /// `hyplan bench SCENE.yaml [--set path=value ...] [--frames N]` (cmd_bench.cpp)
 void add_bench(CLI::App& app);
+/// `hyplan diff A.json B.json [--tol KEY=VALUE ...] [--json]` (cmd_diff.cpp)
+void add_diff(CLI::App& app);
 
 
 }  // namespace hyplan::cli

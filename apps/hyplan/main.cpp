@@ -16,8 +16,9 @@ int main(int argc, char** argv) {
       "hyplan: plans robot-assisted transrectal prostate biopsy with a soft-rigid hybrid arm\n"
       "(rigid arm + soft silicone cylinder + ultrasound probe with a biopsy needle) in contact with\n"
       "a deformable patient model, under a cap on the total contact force.\n\n"
-      "Exit codes: 0 success / all targets reached, 1 some targets unreachable, 2 bad input,\n"
-      "3 numerical failure, 130 interrupted.",
+      "Exit codes: 0 success / every target reached, 1 some target not reached (its status says\n"
+      "why; `diff`: the reports differ), 2 bad input, 3 numerical failure, 130 interrupted\n"
+      "(docs/report-format.md).",
       "hyplan"};
   app.set_version_flag("--version", std::string("hyplan ") + hyplan::kVersion);
   app.require_subcommand(1);
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
   add_sweep(app);
   add_simulate(app);
   add_bench(app);
+  add_diff(app);
 
   try {
     app.parse(argc, argv);

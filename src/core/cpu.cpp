@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -9,9 +11,18 @@
 
 namespace hyplan {
 
+bool portable_kernels_forced() {
+  static const bool yes = [] {
+    const char* v = std::getenv("HYPLAN_KERNELS");
+    return v != nullptr && std::strcmp(v, "portable") == 0;
+  }();
+  return yes;
+}
+
 bool cpu_has_avx2_fma() {
 #if defined(__x86_64__)
-  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  static const bool yes =
+      !portable_kernels_forced() && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return yes;
 #else
   return false;
@@ -20,7 +31,7 @@ bool cpu_has_avx2_fma() {
 
 bool cpu_has_avx512f() {
 #if defined(__x86_64__)
-  static const bool yes = __builtin_cpu_supports("avx512f");
+  static const bool yes = !portable_kernels_forced() && __builtin_cpu_supports("avx512f");
   return yes;
 #else
   return false;

@@ -30,7 +30,7 @@ void set_target_identity(const PlanTarget& t, TargetReport& r) {
 
 }  // namespace detail
 
-using detail::Clock;
+using detail::elapsed_ms;
 using detail::interrupted;
 using detail::patient_to_world;
 
@@ -72,7 +72,7 @@ void record(StepReport& r, const FrameReport& f, const VecX& q) {
   r.frames += 1;
   r.final_contact_force = f.contact_force_sum;
   r.max_contact_force_sum = std::max(r.max_contact_force_sum, f.contact_force_sum);
-  r.max_contacts = std::max<double>(r.max_contacts, f.num_contacts);
+  r.max_contacts = std::max(r.max_contacts, f.num_contacts);
   r.mean_constraints += (f.num_actuators + f.num_contacts + f.num_effector_rows - r.mean_constraints) / r.frames;
   r.qp_iterations += f.solver_iterations;
   r.pivots += f.pivots;
@@ -80,10 +80,6 @@ void record(StepReport& r, const FrameReport& f, const VecX& q) {
   r.solver_statuses[f.solver_status] += 1;
   r.relaxed_frames += f.penetration_relaxed > 0 ? 1 : 0;
   r.joints.push_back(q);
-}
-
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
 std::string mm(double metres) {
@@ -160,9 +156,9 @@ class StepControl {
                 Frame& out, const std::string& where) {
     saved_ = state;
     fs.max_joint_step = radius_;
-    const auto t0 = Clock::now();
+    const auto t0 = detail::Clock::now();
     out.report = step_frame(m.sys, state, fs, task_, ws);
-    r.frame_ms.push_back(ms_since(t0));
+    r.frame_ms.push_back(elapsed_ms(t0));
     const FrameReport& f = out.report;
     if (!f.status.ok()) {
       state = saved_;
@@ -311,9 +307,9 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
     double pen = 0;
     if (!at_last) {
       fs.max_joint_step = s.max_joint_step;
-      const auto t0 = Clock::now();
+      const auto t0 = detail::Clock::now();
       f = step_frame(m.sys, state, fs, task, ws);
-      r.frame_ms.push_back(ms_since(t0));
+      r.frame_ms.push_back(elapsed_ms(t0));
       if (!f.status.ok()) {
         r.status = f.status.status == NumericStatus::infeasible ? StepStatus::infeasible : StepStatus::failed;
         r.cause = "insertion frame " + std::to_string(frame) + ": " + f.status.cause;
@@ -521,6 +517,8 @@ namespace {
 // The target's figures after its alignment and shot.
 void finish_target(const PlanModel& m, const PlanSettings& s, int ti, const CoupledState& st,
                    TargetReport& t) {
+  if (t.alignment.status == StepStatus::not_run && t.alignment.cause.empty())
+    t.alignment.cause = std::string("not run: the insertion ended ") + to_string(t.insertion.status);
   t.alignment_error = t.alignment.final_error;
   const bool aligned = t.alignment.status != StepStatus::not_run && t.alignment.status != StepStatus::failed &&
                        t.alignment.status != StepStatus::interrupted;
@@ -580,7 +578,7 @@ TargetReport plan_target_at(const PlanModelFactory& factory, const PlanSettings&
 
 PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& s,
                            const PlanOptions& o) {
-  const auto t_start = Clock::now();
+  const auto t_start = detail::Clock::now();
   PlanReport rep;
   rep.force_limit = s.force_max;
   rep.nominal_bed_height = s.bed_height;
@@ -608,6 +606,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
     if (interrupted(o) || rep.status == "interrupted") {
       t.status = TargetStatus::interrupted;
       t.cause = "not planned: the plan was interrupted";
+      t.alignment.cause = "not run: the plan was interrupted";
       rep.targets.push_back(t);
       continue;
     }
@@ -643,7 +642,7 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   }
   rep.complete = rep.status != "interrupted";
   summarize(rep);
-  rep.wall_seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
+  rep.wall_seconds = std::chrono::duration<double>(detail::Clock::now() - t_start).count();
   return rep;
 }
 

@@ -13,6 +13,10 @@ using Clock = std::chrono::steady_clock;
 
 inline bool interrupted(const PlanOptions& o) { return o.interrupt && o.interrupt->load(); }
 
+inline double elapsed_ms(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
 /// A waypoint or target pose given in P, in W at bed height `bed`.
 SE3 patient_to_world(double bed, const SE3& X_P);
 

@@ -19,7 +19,7 @@
 using namespace hyplan;
 
 namespace {
-const std::string kScene = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
+const std::string kPlanScene = std::string(HYPLAN_SOURCE_DIR) + "/data/scenes/prostate_biopsy.yaml";
 
 struct PlanRun {
   PlanReport report;
@@ -31,7 +31,7 @@ PlanRun run_scene(const std::string& path, const std::vector<std::string>& overr
   const PlanReport r = run_biopsy_plan(scene::plan_model_factory(sc, assets), scene::plan_settings(sc));
   return {r, report_to_json(r, "scene.yaml", false)};
 }
-PlanRun run_default(const std::vector<std::string>& overrides = {}) { return run_scene(kScene, overrides); }
+PlanRun run_default(const std::vector<std::string>& overrides = {}) { return run_scene(kPlanScene, overrides); }
 
 // What "reached" promises, checked on every target that claims it.
 void expect_reached_means_it(const TargetReport& t, const PlanSettings& s) {
@@ -55,7 +55,7 @@ void expect_reached_means_it(const TargetReport& t, const PlanSettings& s) {
 TEST(BiopsyPlan, DefaultSceneReachesEveryTargetAtRest) {
   const PlanRun a = run_default();
   const PlanReport& r = a.report;
-  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kPlanScene));
   EXPECT_TRUE(r.complete);
   EXPECT_EQ(r.status, "planned");
   EXPECT_EQ(r.exit_code, 0);
@@ -121,8 +121,8 @@ TEST(BiopsyPlan, DefaultSceneReachesEveryTargetAtRest) {
 TEST(BiopsyPlan, PerturbationBatteryGivesTheSameAnswer) {
   const std::vector<std::string> base{"planning.bed_search=false", "planning.robustness.enabled=false"};
   const PlanRun nominal = run_default(base);
-  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
-  const scene::SceneSpec sc = scene::load_scene(kScene);
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kPlanScene));
+  const scene::SceneSpec sc = scene::load_scene(kPlanScene);
   std::vector<std::vector<std::string>> cases;
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("hyplan_battery_" + std::to_string(::getpid()));
@@ -230,7 +230,7 @@ TEST(BiopsyPlan, BedSearchFindsTheSmallestMove) {
   for (const BedEvaluation& e : t.bed_search) {
     const bool nearer = std::abs(e.bed_height) < std::abs(t.bed_height) && e.bed_height * t.bed_height >= 0;
     if (nearer && e.objective > 0) bracketed = bracketed || std::abs(t.bed_height - e.bed_height) <= s.bed_tolerance + 1e-12;
-    if (nearer) EXPECT_GT(e.objective, 0.0) << e.bed_height;
+    if (nearer) { EXPECT_GT(e.objective, 0.0) << e.bed_height; }
   }
   EXPECT_TRUE(bracketed);
   // the objective tells heights apart: every status short of reached scores above zero, and the
@@ -254,7 +254,7 @@ TEST(BiopsyPlan, WithdrawnProbeIsNeverReached) {
   const PlanRun a = run_default({"probe.needle_direction=[-0.25881904510252074, 0, 0.9659258262890683]",
                                  "planning.bed_search_evaluations=2", "planning.robustness.enabled=false"});
   const PlanReport& r = a.report;
-  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kPlanScene));
   ASSERT_EQ(r.targets.size(), 4u);
   int not_reached = 0;
   for (const TargetReport& t : r.targets) {
@@ -271,7 +271,7 @@ TEST(BiopsyPlan, WithdrawnProbeIsNeverReached) {
     ASSERT_FALSE(t.bed_search.empty()) << t.name;
     EXPECT_LE(static_cast<int>(t.bed_search.size()), 3) << t.name;  // the nominal height + 2
     for (const BedEvaluation& e : t.bed_search) {
-      if (e.status == TargetStatus::withdrawn) EXPECT_GT(e.objective, 0.0);
+      if (e.status == TargetStatus::withdrawn) { EXPECT_GT(e.objective, 0.0); }
       EXPECT_GE(e.bed_height, -0.05 - 1e-12);
       EXPECT_LE(e.bed_height, 0.05 + 1e-12);
     }
@@ -287,14 +287,16 @@ TEST(BiopsyPlan, StatusesSayWhatHappened) {
   {
     const PlanRun p = run_default({"planning.force_max=0", "planning.bed_search=false",
                                    "planning.robustness.enabled=false"});
-    const PlanSettings s = scene::plan_settings(scene::load_scene(kScene, {"planning.force_max=0"}));
+    const PlanSettings s = scene::plan_settings(scene::load_scene(kPlanScene, {"planning.force_max=0"}));
     for (const TargetReport& t : p.report.targets) {
       std::printf("  force_max 0: %s %s, alignment %s, miss %.3e m (%s)\n", t.name.c_str(), to_string(t.status),
                   to_string(t.alignment.status), t.needle.miss_distance, t.cause.c_str());
       expect_reached_means_it(t, s);
       EXPECT_LE(t.max_contact_force_sum, 1e-9) << t.name;
-      if (t.status != TargetStatus::reached) EXPECT_FALSE(t.cause.empty()) << t.name;
-      if (t.needle.miss_distance > t.radius) EXPECT_NE(t.status, TargetStatus::reached) << t.name;
+      if (t.status != TargetStatus::reached) { EXPECT_FALSE(t.cause.empty()) << t.name; }
+      if (t.needle.miss_distance > t.radius) {
+        EXPECT_NE(t.status, TargetStatus::reached) << t.name;
+      }
     }
     EXPECT_EQ(p.report.exit_code, p.report.counts.at("reached") == 4 ? 0 : 1);
   }
@@ -319,7 +321,7 @@ class BiopsyPlanModulus : public ::testing::TestWithParam<const char*> {};
 TEST_P(BiopsyPlanModulus, ReachesEveryTargetWithinTheForceCap) {
   const PlanRun p = run_default({std::string("soft_part.material.young_modulus=") + GetParam(),
                                  "planning.robustness.enabled=false"});
-  const PlanSettings s = scene::plan_settings(scene::load_scene(kScene));
+  const PlanSettings s = scene::plan_settings(scene::load_scene(kPlanScene));
   const PlanReport& r = p.report;
   EXPECT_EQ(r.insertion.status, StepStatus::converged) << r.insertion.cause;
   ASSERT_EQ(r.targets.size(), 4u);

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
@@ -45,6 +46,7 @@ TEST(CliPlan, WritesReportVtkAndGltfAndExitsWithTheStatus) {
   const fs::path out = tmpdir("plan");
   const int rc = run(kCli + " plan " + kScene + " --out " + out.string() + kQuick + " --vtk-every 20 --quiet");
   const auto j = nlohmann::json::parse(slurp(out / "report.json"));
+  EXPECT_EQ(report_schema_violations(out / "report.json"), "");
   EXPECT_EQ(j["format"], 2);
   EXPECT_TRUE(j["complete"].get<bool>());
   int counted = 0, expected_rc = 0;
@@ -64,6 +66,101 @@ TEST(CliPlan, WritesReportVtkAndGltfAndExitsWithTheStatus) {
   EXPECT_TRUE(fs::exists(out / "vtk" / "insertion_cylinder.pvd"));
   EXPECT_TRUE(fs::exists(out / "vtk" / "insertion" / "grid_00000.vtu"));
   EXPECT_TRUE(fs::exists(out / "vtk" / "T1_probe.pvd"));
+  fs::remove_all(out);
+}
+
+// The outcome does not depend on the processor: the default plan with the vectorized kernels
+// this machine picks and with HYPLAN_KERNELS=portable (the code any x86-64 runs) gives the same
+// statuses and final joints within 0.1° (measured: 1e-10°, the kernels' rounding).
+TEST(CliPlan, PortableKernelsGiveTheSamePlan) {
+  const fs::path a = tmpdir("kernels_native"), b = tmpdir("kernels_portable");
+  const std::string args = " plan " + kScene + " --no-vtk --quiet --set planning.robustness.enabled=false";
+  const int rc_a = run(kCli + args + " --out " + a.string());
+  const int rc_b = run("HYPLAN_KERNELS=portable " + kCli + args + " --out " + b.string());
+  EXPECT_EQ(rc_a, rc_b);
+  EXPECT_EQ(report_schema_violations(a / "report.json"), "");
+  const auto ja = nlohmann::json::parse(slurp(a / "report.json"));
+  const auto jb = nlohmann::json::parse(slurp(b / "report.json"));
+  ASSERT_EQ(ja["targets"].size(), jb["targets"].size());
+  for (size_t i = 0; i < ja["targets"].size(); ++i) {
+    const auto &ta = ja["targets"][i], &tb = jb["targets"][i];
+    EXPECT_EQ(ta["status"], tb["status"]) << ta["name"];
+    ASSERT_EQ(ta["joint_angles_rad"].size(), tb["joint_angles_rad"].size());
+    for (size_t q = 0; q < ta["joint_angles_rad"].size(); ++q)
+      EXPECT_NEAR(ta["joint_angles_rad"][q].get<double>(), tb["joint_angles_rad"][q].get<double>(),
+                  0.1 * M_PI / 180)
+          << ta["name"] << " joint " << q;
+  }
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+// hyplan diff: a report agrees with itself; a joint moved by more than the tolerance, a changed
+// status or a missing target is a difference (exit 1, the field named); a tolerance that covers
+// the change agrees again; a file that is not a format 2 report is bad input (exit 2).
+TEST(CliDiff, ComparesReportsWithinTolerances) {
+  const fs::path out = tmpdir("diff");
+  ASSERT_NE(run(kCli + " plan " + kScene + " --out " + out.string() + kQuick + " --no-vtk --quiet"), 2);
+  const fs::path a = out / "report.json";
+  EXPECT_EQ(report_schema_violations(a), "");
+  std::string printed;
+  EXPECT_EQ(hyplan::test::run(kCli + " diff " + a.string() + " " + a.string(), printed), 0) << printed;
+  auto write = [&](const std::string& name, const nlohmann::json& j) {
+    std::ofstream(out / name) << j.dump(2);
+    return (out / name).string();
+  };
+  auto j = nlohmann::json::parse(slurp(a));
+  j["targets"][0]["joint_angles_rad"][2] = j["targets"][0]["joint_angles_rad"][2].get<double>() + 0.01;
+  const std::string moved = write("moved.json", j);
+  EXPECT_EQ(hyplan::test::run(kCli + " diff " + a.string() + " " + moved, printed), 1);
+  EXPECT_NE(printed.find("DIFF  " + j["targets"][0]["name"].get<std::string>() + " joint_angles_rad"),
+            std::string::npos) << printed;
+  EXPECT_EQ(run(kCli + " diff " + a.string() + " " + moved + " --tol joints=0.02"), 0);
+  j = nlohmann::json::parse(slurp(a));
+  j["targets"][1]["status"] = "missed";
+  EXPECT_EQ(hyplan::test::run(kCli + " diff " + a.string() + " " + write("status.json", j), printed), 1);
+  EXPECT_NE(printed.find("status: "), std::string::npos);
+  j = nlohmann::json::parse(slurp(a));
+  j["targets"].erase(j["targets"].begin() + 3);
+  EXPECT_EQ(run(kCli + " diff " + a.string() + " " + write("missing.json", j)), 1);
+  j["format"] = 1;
+  EXPECT_EQ(run(kCli + " diff " + a.string() + " " + write("format1.json", j)), 2);
+  EXPECT_EQ(run(kCli + " diff " + a.string() + " " + (out / "nothing.json").string()), 2);
+  EXPECT_EQ(run(kCli + " diff " + a.string() + " " + a.string() + " --tol joints=-1"), 2);
+  fs::remove_all(out);
+}
+
+// Reports of the other outcomes validate too: an insertion stopped by its frame cap (every
+// target insertion_failed, the alignment still run), a bed search (tests/data/scenes/
+// limited_elbow.yaml) with its certificate; and the validator is no rubber stamp: a report with
+// an unknown status word, a missing field or a reached target whose needle misses is refused.
+TEST(CliPlan, EveryReportValidatesAgainstTheSchema) {
+  const fs::path out = tmpdir("schema");
+  EXPECT_EQ(run(kCli + " plan " + kScene + " --out " + (out / "cap").string() + kQuick +
+                " --no-vtk --quiet --set planning.insertion_frame_cap=30"),
+            1);
+  EXPECT_EQ(report_schema_violations(out / "cap" / "report.json"), "");
+  const auto cap = nlohmann::json::parse(slurp(out / "cap" / "report.json"));
+  EXPECT_EQ(cap["status"], "insertion_failed");
+  const std::string limited = std::string(HYPLAN_TEST_DATA_DIR) + "/scenes/limited_elbow.yaml";
+  EXPECT_EQ(run(kCli + " plan " + limited + " --out " + (out / "bed").string() + " --no-vtk --quiet"), 0);
+  EXPECT_EQ(report_schema_violations(out / "bed" / "report.json"), "");
+  auto j = nlohmann::json::parse(slurp(out / "bed" / "report.json"));
+  EXPECT_FALSE(j["targets"][0]["bed_search"].empty());
+  EXPECT_TRUE(j["targets"][0]["robustness"]["run"].get<bool>());
+  auto refused = [&](nlohmann::json broken, const std::string& name) {
+    std::ofstream(out / name) << broken.dump();
+    return !report_schema_violations(out / name).empty();
+  };
+  auto k = j;
+  k["targets"][0]["status"] = "almost";
+  EXPECT_TRUE(refused(k, "word.json"));
+  k = j;
+  k["targets"][0].erase("margins");
+  EXPECT_TRUE(refused(k, "missing.json"));
+  k = j;
+  k["targets"][0]["needle"]["hit"] = false;
+  EXPECT_TRUE(refused(k, "lie.json"));
   fs::remove_all(out);
 }
 
@@ -90,6 +187,7 @@ TEST(CliSweep, SameSummaryWithOneAndTwoThreads) {
   ASSERT_EQ(j["variants"].size(), 2u);
   // variant reports are identical too apart from timing
   for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(report_schema_violations(a / ("variant_" + std::to_string(i)) / "report.json"), "");
     auto r1 = nlohmann::json::parse(slurp(a / ("variant_" + std::to_string(i)) / "report.json"));
     auto r2 = nlohmann::json::parse(slurp(b / ("variant_" + std::to_string(i)) / "report.json"));
     r1.erase("timing");
@@ -164,6 +262,7 @@ TEST(CliPlan, SigintWritesAnIncompleteReport) {
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 130);
   const auto j = nlohmann::json::parse(slurp(out / "report.json"));  // complete JSON, not half-written
+  EXPECT_EQ(report_schema_violations(out / "report.json"), "");
   EXPECT_FALSE(j["complete"].get<bool>());
   EXPECT_EQ(j["status"], "interrupted");
   EXPECT_EQ(j["exit_code"], 130);

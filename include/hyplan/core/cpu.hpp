@@ -6,9 +6,14 @@
 
 namespace hyplan {
 
-/// True on x86-64 processors with AVX2 and FMA (checked once).
+/// True when the environment variable HYPLAN_KERNELS is "portable" (read once, at the first
+/// call): the vectorized kernels below are then never chosen, whatever the processor, so a plan
+/// runs on the portable code every x86-64 machine (and every other architecture) runs.
+bool portable_kernels_forced();
+
+/// True on x86-64 processors with AVX2 and FMA (checked once), unless portable_kernels_forced().
 bool cpu_has_avx2_fma();
-/// True on x86-64 processors with AVX-512F (checked once).
+/// True on x86-64 processors with AVX-512F (checked once), unless portable_kernels_forced().
 bool cpu_has_avx512f();
 /// True when cpu_has_avx512f() and 512-bit fused multiply-adds run at full width here: timed once
 /// per process (eight independent chains of 512-bit against 256-bit FMAs, best of several rounds),

@@ -197,7 +197,9 @@ struct FrameWorkspace {
   VecX u, du, dv, de, de_pred, lambda, lc_prev, gs_guess, d0c, qlo, qhi;
   constraint::GsResult gs_result;
   MatX Heq, Hep;
-  Eigen::LLT<MatX> hold_llt;  // the joints-held contact guess of the QPCC
+  // the joints-held contact guess of the QPCC; computed once on an empty matrix so that its status is
+  // set: a default LLT leaves it unset, and moving the workspace would read it (UBSan)
+  Eigen::LLT<MatX> hold_llt{MatX(0, 0)};
   MatX hold_Y, hold_Wr;
   VecX hold_r, lambda_hold;
   qp::QpProblem hold_qp;      // its reduced contact LCP as a convex QP

@@ -59,7 +59,8 @@ struct StepReport {
   double final_angle_error = 0;  ///< insertion: tip axis error [rad]
   double final_contact_force = 0;  ///< Σλ_c of the last accepted frame [N]
   double max_contact_force_sum = 0;  ///< [N]
-  double max_contacts = 0, mean_constraints = 0;
+  int max_contacts = 0;
+  double mean_constraints = 0;
   /// alignment: the largest withdrawal of the probe tip along the last insertion waypoint's axis,
   /// measured from that waypoint [m] (negative: deeper than the waypoint).
   double max_withdrawal = 0;

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Numerical-fault table (issue 9): runs `hyplan plan` on the default scene with extreme but legal
+# Numerical-fault table (docs/validation.md): runs `hyplan plan` on the default scene with extreme but legal
 # parameters and prints one markdown row per case: exit code, insertion status/cause, target
 # statuses/causes, and whether report.json holds a non-finite number (nlohmann writes NaN/Inf as
-# null; entry_point_m is the one field that is null by definition, when the needle misses).
+# null; entry_point_P_m is the one field that is null by definition, when the needle misses).
 #   HYPLAN=build/hyplan bash scripts/fault_cases.sh [OUT_DIR]
 set -uo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -10,7 +10,7 @@ hyplan="${HYPLAN:-$here/build/hyplan}"
 out="${1:-$(mktemp -d)}"
 mkdir -p "$out"
 scene="$here/data/scenes/prostate_biopsy.yaml"
-base=(--set planning.bed_search=false --set planning.alignment_frame_cap=40)
+base=(--set planning.bed_search=false --no-certificate)
 # Scenes with inline targets (a targets_file cannot be overridden by --set) sit next to the default
 # scene so its relative paths still resolve; removed on exit.
 tmp_scenes=()
@@ -73,9 +73,9 @@ except Exception:
     print("no report | " + (err[-1][:160].replace("|", "/") if err else "") + " | n/a")
     sys.exit()
 def nulls(v, path=""):
-    # entry_point_m is null by definition when the needle misses the prostate (report-format.md)
+    # entry_point_P_m is null by definition when the needle misses the prostate (report-format.md)
     if v is None:
-        if not path.endswith("entry_point_m"): yield path
+        if not path.endswith("entry_point_P_m"): yield path
     elif isinstance(v, dict):
         for k, x in v.items(): yield from nulls(x, path + "." + k)
     elif isinstance(v, list):

@@ -89,6 +89,30 @@ std::string mm(double metres) {
   return o.str();
 }
 
+// An infeasible frame after frames that could only hold an existing penetration: say so (the wall
+// presses on the probe harder than the cap allows, e.g. a probe placed inside the wall).
+void explain_infeasible(StepReport& r, const PlanSettings& s) {
+  if (r.status != StepStatus::infeasible || r.max_penetration <= s.max_penetration) return;
+  std::ostringstream why;
+  why << "; the wall was up to " << mm(r.max_penetration) << " inside the probe (planning.max_penetration "
+      << mm(s.max_penetration) << ") and " << r.relaxed_frames << " of " << r.frames
+      << " frames could only hold that penetration within the force cap";
+  r.cause += why.str();
+}
+
+// Frames kept with the wall deeper than planning.max_penetration: say so in the step's cause.
+void explain_penetration(StepReport& r, const PlanSettings& s) {
+  if (r.deep_frames == 0 || (r.status == StepStatus::infeasible && r.max_penetration > s.max_penetration))
+    return;  // (explain_infeasible said it)
+  std::ostringstream why;
+  why << (r.cause.empty() ? "" : "; ") << r.deep_frames << " of " << r.frames
+      << " frames kept with the wall deeper than planning.max_penetration (" << mm(s.max_penetration)
+      << ") in the probe, up to " << mm(r.max_penetration)
+      << " (frames at the smallest joint step, and insertion frames before the last waypoint, are kept"
+      << " as they come)";
+  r.cause += why.str();
+}
+
 // "At rest" over a window of accepted frames: the largest joint step, tip and target motion.
 class RestWindow {
  public:
@@ -338,6 +362,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
     }
     record(r, f, state.arm.q_r);
     r.max_penetration = std::max(r.max_penetration, pen);
+    if (pen > s.max_penetration) ++r.deep_frames;
     if (observe && o.observer) o.observer("insertion", frame, m, state, f);
     const SE3 X = arm.X_W_tip(state.arm);
     r.final_error = (X.translation() - wp_p.back()).norm();
@@ -360,6 +385,8 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
         << s.insertion_tolerance_angle << " rad)";
     r.cause = why.str();
   }
+  explain_infeasible(r, s);
+  explain_penetration(r, s);
   return r;
 }
 
@@ -407,6 +434,7 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
     const double err = fr.err, step = fr.step, pen = fr.penetration;
     record(r, f, state.arm.q_r);
     r.max_penetration = std::max(r.max_penetration, pen);
+    if (pen > s.max_penetration) ++r.deep_frames;
     r.final_error = err;
     if (observe && o.observer) o.observer(tg.name, r.frames - 1, m, state, f);
     const double back = withdrawal();
@@ -455,6 +483,8 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
         << r.frames << " accepted): " << mm(r.final_error) << " from the needle line";
     r.cause = why.str();
   }
+  explain_infeasible(r, s);
+  explain_penetration(r, s);
   return r;
 }
 

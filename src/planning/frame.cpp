@@ -724,13 +724,13 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     rep.pivots = r.pivots;
     rep.goal_reached = r.goal_reached;
     if (!r.feasible) {
-      std::ostringstream why;
-      why << "QPCC found no feasible point with the contact force cap sum(lambda_c) <= "
-          << set.force_max << " N and joint steps <= " << set.max_joint_step << " rad ("
-          << rep.solver_status << ": " << r.cause << ")";
       // a branch QP that hit its iteration cap is a solver failure, not a proof of infeasibility
-      rep.status = {r.stop == qp::QpccStop::qp_failure ? NumericStatus::max_iterations : NumericStatus::infeasible,
-                    why.str()};
+      const bool failure = r.stop == qp::QpccStop::qp_failure;
+      std::ostringstream why;
+      why << (failure ? "QPCC did not finish" : "QPCC found no feasible point")
+          << " with the contact force cap sum(lambda_c) <= " << set.force_max << " N and joint steps <= "
+          << set.max_joint_step << " rad (" << rep.solver_status << ": " << r.cause << ")";
+      rep.status = {failure ? NumericStatus::max_iterations : NumericStatus::infeasible, why.str()};
       return rep;
     }
     lambda = r.lambda;

@@ -97,6 +97,7 @@ json step_json(const StepReport& s) {
   j["solver_statuses"] = s.solver_statuses;
   j["relaxed_frames"] = s.relaxed_frames;
   j["max_penetration_m"] = s.max_penetration;
+  j["deep_frames"] = s.deep_frames;
   j["rest"] = {{"joint_step_rad", s.rest_joint_step},
                {"tip_step_m", s.rest_tip_step},
                {"target_step_m", s.rest_target_step}};

@@ -39,6 +39,10 @@ bool replay(const PlanModel& m, const PlanSettings& s, const std::vector<VecX>& 
   FrameSettings fs;
   fs.h = s.h;
   fs.quasi_static = s.quasi_static;
+  // Gauss-Seidel stalls on the rigid probe's redundant contacts (a rank-deficient reduced W): past
+  // 200 sweeps the frame's exact QP finish is cheaper than more sweeps (on the default plan it
+  // leaves every certificate figure within 1e-9 of 2000 sweeps, at three quarters of the CPU time)
+  fs.gs.max_iterations = 200;
   for (size_t i = 0; i < joints.size(); ++i) {
     if (interrupted(o)) {
       out.cause = "interrupted";

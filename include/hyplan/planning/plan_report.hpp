@@ -71,6 +71,9 @@ struct StepReport {
   /// and the deepest penetration of the wall into the probe after any accepted frame [m].
   int relaxed_frames = 0;
   double max_penetration = 0;
+  /// Accepted frames after which the wall was deeper than planning.max_penetration in the probe
+  /// (before the last waypoint of the insertion, or at the step control's smallest step bound).
+  int deep_frames = 0;
   /// At the end, the largest per-frame motion over the last rest window: joint step [rad], probe
   /// tip and target displacement [m] (what "at rest" is judged on).
   double rest_joint_step = 0, rest_tip_step = 0, rest_target_step = 0;

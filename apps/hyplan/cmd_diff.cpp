@@ -70,7 +70,10 @@ double distance(const json& a, const json& b) {
   if (a.is_null() && b.is_null()) return 0;
   if (!a.is_array() || !b.is_array() || a.size() != 3 || b.size() != 3) return INFINITY;
   double s = 0;
-  for (size_t i = 0; i < 3; ++i) s += std::pow(a[i].get<double>() - b[i].get<double>(), 2);
+  for (size_t i = 0; i < 3; ++i) {
+    if (!a[i].is_number() || !b[i].is_number()) return INFINITY;
+    s += std::pow(a[i].get<double>() - b[i].get<double>(), 2);
+  }
   return std::sqrt(s);
 }
 
@@ -150,9 +153,11 @@ void add_diff(CLI::App& app) {
       add(name, "status", ta["status"], tb["status"], 0, nullptr);
       const double ea = number(ta, "alignment_error_m", wa), eb = number(tb, "alignment_error_m", wb);
       add(name, "alignment_error_m", text(ea), text(eb), std::abs(ea - eb), "alignment");
-      add(name, "joint_angles_rad", ta["joint_angles_rad"].dump(), tb["joint_angles_rad"].dump(),
-          max_abs_diff(ta["joint_angles_rad"], tb["joint_angles_rad"]), "joints");
-      const json na = ta.value("needle", json::object()), nb = tb.value("needle", json::object());
+      const json qa = ta.value("joint_angles_rad", json()), qb = tb.value("joint_angles_rad", json());
+      add(name, "joint_angles_rad", qa.dump(), qb.dump(), max_abs_diff(qa, qb), "joints");
+      json na = ta.value("needle", json::object()), nb = tb.value("needle", json::object());
+      if (!na.is_object()) na = json::object();  // (then "expected a number" below names it)
+      if (!nb.is_object()) nb = json::object();
       add(name, "needle.entry_point_P_m", na.value("entry_point_P_m", json()).dump(),
           nb.value("entry_point_P_m", json()).dump(),
           distance(na.value("entry_point_P_m", json()), nb.value("entry_point_P_m", json())), "entry");

@@ -85,10 +85,11 @@ void add_plan(CLI::App& app) {
     const PlanSettings ps = scene::plan_settings(sc);
     const PlanModelFactory factory = scene::plan_model_factory(sc, assets);
     const PlanReport rep = run_biopsy_plan(factory, ps, opt);
-    if (vtk) vtk->finish();
-    write_final_configurations(std::filesystem::path(a->out), factory, rep);
+    // the report first: an error writing the meshes below still leaves it
     write_text_atomically(std::filesystem::path(a->out) / "report.json",
                           report_to_json(rep, a->scene));
+    if (vtk) vtk->finish();
+    write_final_configurations(std::filesystem::path(a->out), factory, rep);
     if (!a->quiet) {
       std::cerr << "hyplan:";
       const char* sep = " ";

@@ -5,9 +5,9 @@
 // Each bed height is a whole plan of the target (insertion, alignment, shot) on a fresh model;
 // the shortfall φ(b) ≥ 0 measures how far that plan is from "reached with margin" and is 0
 // exactly there. The search brackets the smallest move with an outward scan (offsets ±Δ, ±2Δ,
-// … in order of size, the positive side first at each size), then closes the bracket with NLopt's
-// COBYLA (minimize |b − b₀| subject to φ(b) ≤ 0), and finishes by bisection if COBYLA leaves it
-// wider than the tolerance. Deterministic: the same heights in the same order every run.
+// … in order of size), then closes each bracket found at that size (both sides when both reach)
+// with NLopt's COBYLA (minimize |b − b₀| subject to φ(b) ≤ 0), and finishes by bisection if COBYLA
+// leaves it wider than the tolerance. Deterministic: the same heights in the same order every run.
 
 #include <nlopt.hpp>
 
@@ -25,20 +25,25 @@ namespace {
 
 constexpr double kForceToMetres = 1e-3;  // 1 N of missing force headroom counts as 1 mm of margin
 
-// φ ≥ 0: 0 iff reached with both margins; continuous in the plan's figures, and positive for
-// every status short of reached (a plan that did not get as far as a needle line, large).
+// φ ≥ 0: 0 iff reached with both margins. Continuous where the plan's figures cross a status
+// boundary that has a measure — the lesion margin (reached ↔ missed), the alignment error
+// (reached ↔ stalled out of tolerance), the withdrawal (↔ withdrawn) — and positive for every
+// status short of reached: an alignment stopped unconverged within tolerance (frame cap, cycle)
+// scores at least 1e-3 of the tolerance; a plan that got no usable needle line (infeasible
+// alignment, failed insertion or numerics) scores a fixed step above every other.
 double shortfall(const TargetReport& t, const PlanSettings& s) {
+  const double tol = s.alignment_tolerance;
   const double lesion = std::max(0.0, s.min_lesion_margin - t.lesion_margin);
   const double force = kForceToMetres * std::max(0.0, s.min_force_margin - t.force_margin);
+  const double line = std::max(0.0, t.alignment_error - tol);
   switch (t.status) {
     case TargetStatus::reached: return lesion + force;
     case TargetStatus::hit_not_converged:
-    case TargetStatus::missed:
-      return s.alignment_tolerance + lesion + force + std::max(0.0, t.alignment_error - s.alignment_tolerance);
+    case TargetStatus::missed: return std::max(1e-3 * tol, lesion + force + line);
     case TargetStatus::withdrawn:
-      return 2 * s.alignment_tolerance + lesion + force + std::max(0.0, t.alignment.max_withdrawal - s.max_withdrawal);
+      return std::max(1e-3 * tol, lesion + force + line + std::max(0.0, t.alignment.max_withdrawal - s.max_withdrawal));
     case TargetStatus::unreachable:
-      return 2 * s.alignment_tolerance + lesion + kForceToMetres * s.min_force_margin + t.alignment.final_error;
+      return 0.1 + lesion + kForceToMetres * s.min_force_margin + t.alignment.final_error;
     case TargetStatus::insertion_failed: return 1.0 + t.insertion.final_error;
     default: return 10.0;  // failed, interrupted
   }
@@ -54,13 +59,26 @@ struct Search {
   int budget;
 
   bool exhausted() const { return budget <= 0 || interrupted(o); }
+  bool cached(double bed) const {
+    auto it = cache.lower_bound(bed - 1e-6);
+    return it != cache.end() && it->first <= bed + 1e-6;
+  }
   const TargetReport& at(double bed) {
     // a height within a micrometre of one already planned is that one (COBYLA and the bisection
     // may ask for the same height up to rounding)
     auto it = cache.lower_bound(bed - 1e-6);
     if (it != cache.end() && it->first <= bed + 1e-6) return it->second;
     --budget;
-    it = cache.emplace(bed, plan_target_at(factory, s, target, bed, o)).first;
+    TargetReport t;
+    try {
+      t = plan_target_at(factory, s, target, bed, o);
+    } catch (const std::exception& e) {
+      // (e.g. a model that cannot be built at this height): this height fails, the search goes on
+      t.status = TargetStatus::failed;
+      t.bed_height = bed - s.bed_height;
+      t.cause = std::string("bed height ") + std::to_string((bed - s.bed_height) * 1e3) + " mm: " + e.what();
+    }
+    it = cache.emplace(bed, std::move(t)).first;
     add(it->second);
     return it->second;
   }
@@ -73,6 +91,7 @@ struct Search {
     e.miss_distance = t.needle.miss_distance;
     e.force_margin = t.force_margin;
     e.lesion_margin = t.lesion_margin;
+    e.cause = t.cause;
     evals.push_back(e);
   }
   bool feasible(double bed) { return shortfall(at(bed), s) == 0.0; }
@@ -89,32 +108,30 @@ TargetReport search_bed_height(const PlanModelFactory& factory, const PlanSettin
   const double lo = s.bed_height_min, hi = s.bed_height_max;
   const double step = std::max(s.bed_step, s.bed_tolerance);
 
-  // 1. bracket: the first scan level with a feasible height; `inside` the level before (nearer b₀)
-  double feas = std::numeric_limits<double>::quiet_NaN(), inside = b0;
+  // 1. bracket: the first scan level with a feasible height; each feasible side's `inside` is
+  // the level before it (nearer b₀)
+  std::vector<std::pair<double, double>> brackets;  // (feasible, inside)
   double prev_pos = b0, prev_neg = b0;
   for (int k = 1; !q.exhausted(); ++k) {
     const double up = std::min(hi, b0 + k * step), down = std::max(lo, b0 - k * step);
     const bool can_up = up > prev_pos, can_down = down < prev_neg;
     if (!can_up && !can_down) break;  // both ends of the range tried
-    if (can_up && q.feasible(up)) {
-      feas = up;
-      inside = prev_pos;
-    }
-    if (can_down && !q.exhausted() && q.feasible(down) && (std::isnan(feas) || b0 - down < up - b0)) {
-      feas = down;
-      inside = prev_neg;
-    }
-    if (!std::isnan(feas)) break;
+    if (can_up && q.feasible(up)) brackets.push_back({up, prev_pos});
+    if (can_down && !q.exhausted() && q.feasible(down)) brackets.push_back({down, prev_neg});
+    if (!brackets.empty()) break;
     prev_pos = up;
     prev_neg = down;
   }
 
-  // 2. the smallest move in (inside, feas]: COBYLA on min |b − b₀| s.t. φ(b) ≤ 0, then bisection
-  if (!std::isnan(feas) && std::abs(feas - inside) > s.bed_tolerance && !q.exhausted()) {
+  // 2. the smallest move in each (inside, feasible]: COBYLA on min |b − b₀| s.t. φ(b) ≤ 0, then
+  // bisection; the choice below takes the smaller of the two sides
+  for (auto [feas, inside] : brackets) {
+    if (std::abs(feas - inside) <= s.bed_tolerance || q.exhausted()) continue;
     struct Ctx {
       Search* q;
       double b0;
-    } ctx{&q, b0};
+      std::exception_ptr error;  // an exception inside a callback, rethrown after NLopt returns
+    } ctx{&q, b0, nullptr};
     try {
       nlopt::opt opt(nlopt::LN_COBYLA, 1);
       opt.set_lower_bounds(std::vector<double>{std::min(inside, feas)});
@@ -129,8 +146,13 @@ TargetReport search_bed_height(const PlanModelFactory& factory, const PlanSettin
       opt.add_inequality_constraint(
           [](unsigned, const double* x, double*, void* d) -> double {
             Ctx& c = *static_cast<Ctx*>(d);
-            if (c.q->exhausted()) throw nlopt::forced_stop();
-            return shortfall(c.q->at(x[0]), c.q->s) / c.q->s.alignment_tolerance;
+            if (c.q->exhausted()) throw nlopt::forced_stop();  // the budget: the bisection decides
+            try {
+              return shortfall(c.q->at(x[0]), c.q->s) / c.q->s.alignment_tolerance;
+            } catch (...) {  // (plan_target_at's own errors are statuses; this is e.g. bad_alloc)
+              c.error = std::current_exception();
+              throw nlopt::forced_stop();
+            }
           },
           &ctx, 1e-9);
       opt.set_xtol_abs(0.5 * s.bed_tolerance);
@@ -140,8 +162,12 @@ TargetReport search_bed_height(const PlanModelFactory& factory, const PlanSettin
       double f = 0;
       opt.optimize(x, f);
     } catch (const nlopt::forced_stop&) {
+      // the budget ran out (or the error kept in ctx, rethrown below): the cache holds every
+      // height planned so far, which is all the bisection and the choice use
     } catch (const nlopt::roundoff_limited&) {
+      // COBYLA stopped on round-off: the same; the bisection finishes the bracket
     }
+    if (ctx.error) std::rethrow_exception(ctx.error);
     // the tightest bracket the cache now holds: the feasible height nearest b₀ on feas's side and
     // the infeasible one just inside it; bisection while it is wider than the tolerance
     for (;;) {
@@ -158,8 +184,10 @@ TargetReport search_bed_height(const PlanModelFactory& factory, const PlanSettin
         if (d < 0 || d >= sgn * (feas - b0)) continue;
         if (shortfall(t, s) > 0.0 && d > sgn * (inside - b0)) inside = b;
       }
-      if (std::abs(feas - inside) <= s.bed_tolerance || q.exhausted()) break;
-      q.at(0.5 * (feas + inside));
+      const double mid = 0.5 * (feas + inside);
+      // (a midpoint already planned — a bracket narrower than the cache's micrometre — ends it)
+      if (std::abs(feas - inside) <= s.bed_tolerance || q.exhausted() || q.cached(mid)) break;
+      q.at(mid);
     }
   }
 

@@ -117,14 +117,19 @@ void explain_penetration(StepReport& r, const PlanSettings& s) {
 class RestWindow {
  public:
   RestWindow(const PlanSettings& s) : s_(s) {}
-  void add(double joint_step, double tip_step, double target_step) {
-    w_.push_back({joint_step, tip_step, target_step});
+  /// `bounded`: the step was held by the trust region (StepControl::Frame::bounded)
+  void add(double joint_step, double tip_step, double target_step, bool bounded = false) {
+    w_.push_back({joint_step, tip_step, target_step, bounded ? 1.0 : 0.0});
     if (static_cast<int>(w_.size()) > s_.rest_frames) w_.pop_front();
   }
-  bool at_rest() const {
+  /// Every step of the window below the rest tolerances; `free`: and none of them held by the
+  /// trust region (what a converged step needs: a small step that is small by choice, not
+  /// because the radius shrank; a stall out of tolerance needs only the small steps).
+  bool at_rest(bool free) const {
     if (static_cast<int>(w_.size()) < s_.rest_frames) return false;
     for (const auto& m : w_)
-      if (!(m[0] <= s_.rest_velocity_tol * s_.h && m[1] <= s_.rest_tip_step && m[2] <= s_.rest_target_step))
+      if (!(m[0] <= s_.rest_velocity_tol * s_.h && m[1] <= s_.rest_tip_step && m[2] <= s_.rest_target_step &&
+            (!free || m[3] == 0.0)))
         return false;
     return true;
   }
@@ -139,7 +144,7 @@ class RestWindow {
 
  private:
   const PlanSettings& s_;
-  std::deque<std::array<double, 3>> w_;
+  std::deque<std::array<double, 4>> w_;  // joint step, tip step, target step, bounded (0/1)
 };
 
 // The step control of the frames that aim at a standing goal (the alignment; the insertion at
@@ -173,12 +178,16 @@ class StepControl {
     double err = 0;   ///< ‖δ_e‖ (the task rows) at the state reached
     double step = 0;  ///< the largest joint step [rad]
     double penetration = 0;
+    /// the step was held by the trust region (≥ 0.9 of its radius): a small step then says the
+    /// radius is small, not that the arm has come to rest, and the rest window does not count it
+    bool bounded = false;
   };
 
   /// One frame from `state` (restored when the frame is not kept). `where` names it in causes.
   Outcome frame(const PlanModel& m, FrameSettings& fs, CoupledState& state, FrameWorkspace& ws, StepReport& r,
                 Frame& out, const std::string& where) {
     saved_ = state;
+    const double radius = radius_;
     fs.max_joint_step = radius_;
     const auto t0 = detail::Clock::now();
     out.report = step_frame(m.sys, state, fs, task_, ws);
@@ -204,6 +213,7 @@ class StepControl {
     out.err = de_.head(rows).norm();
     const double M_new = merit(out.err, f.contact_force_sum, state.arm.q_r);
     out.step = (state.arm.q_r - saved_.arm.q_r).cwiseAbs().maxCoeff();
+    out.bounded = out.step >= 0.9 * radius;
     out.penetration = std::max(0.0, -contact_min_gap(m.sys, state, ws));
     const double pred = merit(f.effector_error_predicted, f.contact_force_sum, ws.qpcc_result.delta_a);
     const bool hold_ok = f.hold_predicted && f.contact_force_sum_hold <= s_.force_max;
@@ -226,7 +236,9 @@ class StepControl {
       radius_ = std::max(s_.min_joint_step, 0.5 * radius_);
     else if (rho > 0.75 && out.step >= 0.9 * radius_)
       radius_ = std::min(s_.max_joint_step, 2 * radius_);
-    if (!hold_ok && M_new > M_cur_) ++r.restoration_frames;  // a move the force cap forced
+    // a kept frame that raised the merit: the force cap forced the move, holding still would
+    // itself have raised it (the tissue settling), or the frame was at the smallest step bound
+    if (M_new > M_cur_ * (1 + 1e-12)) ++r.restoration_frames;
     M_cur_ = M_new;
     return Outcome::kept;
   }
@@ -329,6 +341,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
     const VecX q_before = state.arm.q_r;
     FrameReport f;
     double pen = 0;
+    bool bounded = false;  // (see StepControl::Frame::bounded)
     if (!at_last) {
       fs.max_joint_step = s.max_joint_step;
       const auto t0 = detail::Clock::now();
@@ -359,6 +372,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
       }
       f = fr.report;
       pen = fr.penetration;
+      bounded = fr.bounded;
     }
     record(r, f, state.arm.q_r);
     r.max_penetration = std::max(r.max_penetration, pen);
@@ -368,10 +382,10 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
     r.final_error = (X.translation() - wp_p.back()).norm();
     r.final_angle_error = std::atan2(X.linear().col(2).cross(wp_z.back()).norm(),
                                      X.linear().col(2).dot(wp_z.back()));
-    rest.add((state.arm.q_r - q_before).cwiseAbs().maxCoeff(), (X.translation() - tip_prev).norm(), 0.0);
+    rest.add((state.arm.q_r - q_before).cwiseAbs().maxCoeff(), (X.translation() - tip_prev).norm(), 0.0, bounded);
     tip_prev = X.translation();
     if (at_last && r.final_error <= s.insertion_tolerance &&
-        r.final_angle_error <= s.insertion_tolerance_angle && rest.at_rest()) {
+        r.final_angle_error <= s.insertion_tolerance_angle && rest.at_rest(true)) {
       r.status = StepStatus::converged;
       break;
     }
@@ -449,9 +463,10 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
       break;
     }
     rest.add(step, (tip_of(state) - tip_of(saved)).norm(),
-             (tg.map.apply(state.tissue.p) - tg.map.apply(saved.tissue.p)).norm());
-    if (rest.at_rest()) {
-      if (r.final_error <= s.alignment_tolerance) {
+             (tg.map.apply(state.tissue.p) - tg.map.apply(saved.tissue.p)).norm(), fr.bounded);
+    const bool within = r.final_error <= s.alignment_tolerance;
+    if (within ? rest.at_rest(true) : rest.at_rest(false)) {
+      if (within) {
         r.status = StepStatus::converged;
       } else {
         std::ostringstream why;
@@ -616,7 +631,15 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   CoupledState st0 = initial_coupled_state(m->sys);
   FrameWorkspace ws = make_frame_workspace(m->sys);
   if (o.progress) o.progress("step 1: insertion");
-  rep.insertion = run_insertion(*m, s, st0, ws, o, true);
+  // Past this point every error becomes a status with its cause (failed: exit code 3) and the
+  // report is still written: an exception here is numerical or internal trouble (the scene was
+  // checked when it was read, the model built above).
+  try {
+    rep.insertion = run_insertion(*m, s, st0, ws, o, true);
+  } catch (const std::exception& e) {
+    rep.insertion.status = StepStatus::failed;
+    rep.insertion.cause = std::string("insertion: ") + e.what();
+  }
   // the targets' workspaces copy the insertion's analyses from a slim holder (no numeric scratch
   // of the insertion kept while they run)
   ws = make_frame_workspace(m->sys, ws);
@@ -641,22 +664,27 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
       continue;
     }
     if (o.progress) o.progress("step 2-3: target " + t.name);
-    CoupledState st = st0;
-    if (rep.insertion.status == StepStatus::converged || rep.insertion.status == StepStatus::frame_cap) {
-      // (after an insertion that stopped at its frame cap the alignment still runs, so the
-      // report says where the needle would go; the target's status says insertion_failed)
-      FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
-      t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
-    }
-    detail::finish_target(*m, s, static_cast<int>(ti), st, t);
-    // the bed-height search for a target not reached at the nominal height
-    const bool searchable = t.status != TargetStatus::reached && t.status != TargetStatus::failed &&
-                            t.status != TargetStatus::interrupted;
-    if (searchable && s.bed_search && s.bed_height_max > s.bed_height_min && !interrupted(o)) {
-      if (o.progress)
-        o.progress("  " + t.name + " " + to_string(t.status) + " at the nominal height (" + t.cause +
-                   "): searching the bed height");
-      t = detail::search_bed_height(factory, s, static_cast<int>(ti), t, o);
+    try {
+      CoupledState st = st0;
+      if (rep.insertion.status == StepStatus::converged || rep.insertion.status == StepStatus::frame_cap) {
+        // (after an insertion that stopped at its frame cap the alignment still runs, so the
+        // report says where the needle would go; the target's status says insertion_failed)
+        FrameWorkspace tws = make_frame_workspace(m->sys, ws);  // (the insertion's analyses copied)
+        t.alignment = run_alignment(*m, s, static_cast<int>(ti), st, tws, o, true);
+      }
+      detail::finish_target(*m, s, static_cast<int>(ti), st, t);
+      // the bed-height search for a target not reached at the nominal height
+      const bool searchable = t.status != TargetStatus::reached && t.status != TargetStatus::failed &&
+                              t.status != TargetStatus::interrupted;
+      if (searchable && s.bed_search && s.bed_height_max > s.bed_height_min && !interrupted(o)) {
+        if (o.progress)
+          o.progress("  " + t.name + " " + to_string(t.status) + " at the nominal height (" + t.cause +
+                     "): searching the bed height");
+        t = detail::search_bed_height(factory, s, static_cast<int>(ti), t, o);
+      }
+    } catch (const std::exception& e) {
+      t.status = TargetStatus::failed;
+      t.cause = t.name + ": " + e.what();
     }
     if (t.status == TargetStatus::interrupted || interrupted(o)) rep.status = "interrupted";
     if (o.progress)
@@ -667,9 +695,23 @@ PlanReport run_biopsy_plan(const PlanModelFactory& factory, const PlanSettings& 
   }
   if (s.robustness.enabled && rep.status != "interrupted") {
     if (o.progress) o.progress("robustness certificate");
-    detail::certify_plan(factory, s, rep, o);
+    try {
+      detail::certify_plan(factory, s, rep, o);
+    } catch (const std::exception& e) {  // the plan stands; its certificate says why it is missing
+      for (TargetReport& t : rep.targets)
+        if (t.status == TargetStatus::reached) {
+          t.robustness = RobustnessReport{};
+          t.robustness.cause = std::string("the certificate stopped: ") + e.what();
+        }
+      if (o.progress) o.progress(std::string("robustness certificate stopped: ") + e.what());
+    }
     if (interrupted(o)) rep.status = "interrupted";
   }
+  for (TargetReport& t : rep.targets)
+    if (!t.robustness.run && t.robustness.cause.empty())
+      t.robustness.cause = !s.robustness.enabled ? "not run: planning.robustness.enabled is false"
+                           : t.status != TargetStatus::reached ? "not run: only reached targets are certified"
+                                                               : "not run: the plan was interrupted";
   rep.complete = rep.status != "interrupted";
   summarize(rep);
   rep.wall_seconds = std::chrono::duration<double>(detail::Clock::now() - t_start).count();

@@ -657,6 +657,10 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     };
     if (c > 0) {
       ws.hold_llt.compute(ws.W.topLeftCorner(k, k));
+      if (k > 0 && ws.hold_llt.info() != Eigen::Success) {
+        rep.status = {NumericStatus::not_spd, "the actuators' compliance W_aa is not positive definite"};
+        return rep;
+      }
       ws.hold_Y.resize(k, c);
       ws.hold_Y = ws.W.block(0, k, k, c);
       ws.hold_llt.solveInPlace(ws.hold_Y);  // W_aa⁻¹ W_ac

@@ -116,11 +116,13 @@ json needle_json(const NeedleReport& n) {
 json robustness_json(const RobustnessReport& r) {
   json j;
   j["run"] = r.run;
+  if (!r.cause.empty()) j["cause"] = r.cause;
   json cs = json::array();
   for (const RobustnessCase& c : r.cases) {
     json o{{"name", c.name},
            {"kind", c.kind},
            {"ok", c.ok},
+           {"settled", c.settled},
            {"hit", c.hit},
            {"miss_distance_m", c.miss_distance},
            {"lesion_margin_m", c.lesion_margin},
@@ -187,14 +189,17 @@ std::string report_to_json(const PlanReport& r, const std::string& scene_path, b
     o["margins"] = {{"force_N", t.force_margin}, {"lesion_m", t.lesion_margin}};
     o["steps"] = {{"insertion", step_json(t.insertion)}, {"alignment", step_json(t.alignment)}};
     json bs = json::array();
-    for (const BedEvaluation& e : t.bed_search)
-      bs.push_back({{"bed_height_m", e.bed_height},
-                    {"objective", e.objective},
-                    {"status", to_string(e.status)},
-                    {"alignment_error_m", e.alignment_error},
-                    {"miss_distance_m", e.miss_distance},
-                    {"force_margin_N", e.force_margin},
-                    {"lesion_margin_m", e.lesion_margin}});
+    for (const BedEvaluation& e : t.bed_search) {
+      json ej{{"bed_height_m", e.bed_height},
+              {"objective", e.objective},
+              {"status", to_string(e.status)},
+              {"alignment_error_m", e.alignment_error},
+              {"miss_distance_m", e.miss_distance},
+              {"force_margin_N", e.force_margin},
+              {"lesion_margin_m", e.lesion_margin}};
+      if (!e.cause.empty()) ej["cause"] = e.cause;
+      bs.push_back(ej);
+    }
     o["bed_search"] = bs;
     o["robustness"] = robustness_json(t.robustness);
     targets.push_back(o);

@@ -60,17 +60,27 @@ bool replay(const PlanModel& m, const PlanSettings& s, const std::vector<VecX>& 
   return true;
 }
 
-// Holds the final joints until the tip and the target are at rest (or the settle cap).
+// Holds the final joints until the tip and the target are at rest (or the settle cap: then the
+// case says it did not settle, and how far from rest it was).
 bool settle(const PlanModel& m, const PlanSettings& s, int target, const VecX& q, CoupledState& st,
             FrameWorkspace& ws, RobustnessCase& out, const PlanOptions& o) {
   int still = 0;
+  double dtip = 0, dt = 0;
   for (int i = 0; i < s.robustness.settle_frame_cap && still < s.rest_frames; ++i) {
     const Vec3 tip0 = m.arm->X_W_tip(st.arm).translation();
     const Vec3 t0 = m.targets[static_cast<size_t>(target)].map.apply(st.tissue.p);
     if (!replay(m, s, {q}, st, ws, out, o)) return false;
-    const double dtip = (m.arm->X_W_tip(st.arm).translation() - tip0).norm();
-    const double dt = (m.targets[static_cast<size_t>(target)].map.apply(st.tissue.p) - t0).norm();
+    dtip = (m.arm->X_W_tip(st.arm).translation() - tip0).norm();
+    dt = (m.targets[static_cast<size_t>(target)].map.apply(st.tissue.p) - t0).norm();
     still = dtip <= s.rest_tip_step && dt <= s.rest_target_step ? still + 1 : 0;
+  }
+  out.settled = still >= s.rest_frames;
+  if (!out.settled) {
+    std::ostringstream why;
+    why << "did not come to rest within planning.robustness.settle_frame_cap (" << s.robustness.settle_frame_cap
+        << " frames): the tip still moving " << dtip * 1e3 << " mm and the target " << dt * 1e3
+        << " mm per frame; shot from there";
+    out.cause = why.str();
   }
   return true;
 }
@@ -160,7 +170,16 @@ void certify_plan(const PlanModelFactory& factory, const PlanSettings& s, PlanRe
       for (size_t ci = next++; ci < cases.size(); ci = next++) {
         try {
           run_case(ci);
-        } catch (...) {  // (out of memory, or a programming error: rethrown below, not lost)
+        } catch (const std::exception& e) {  // (e.g. a perturbed model that cannot be built)
+          results[ci].assign(members.size(), {});
+          for (std::vector<RobustnessCase>& out : results[ci]) {
+            RobustnessCase c;
+            c.name = cases[ci].name;
+            c.kind = "mechanics";
+            c.cause = e.what();
+            out = {c};
+          }
+        } catch (...) {  // (not a std::exception: rethrown below, not lost)
           std::lock_guard<std::mutex> lock(error_mutex);
           if (!error) error = std::current_exception();
         }

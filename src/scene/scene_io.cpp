@@ -840,7 +840,9 @@ PlanningSpec read_planning(const Ctx& c, const YAML::Node& n, const PatientSpec&
   p.max_withdrawal = m.number("max_withdrawal", p.max_withdrawal, kNonNegative,
                               "a number >= 0 m (tip withdrawal allowed while aligning)");
   p.bed_step = m.number("bed_step", p.bed_step, kPositive, "a number > 0 m");
-  p.bed_tolerance = m.number("bed_tolerance", p.bed_tolerance, kPositive, "a number > 0 m");
+  // (≥ 10 µm: heights within a micrometre of each other are one plan to the search)
+  p.bed_tolerance = m.number(
+      "bed_tolerance", p.bed_tolerance, [](double v) { return v >= 1e-5; }, "a number >= 1e-5 m");
   p.min_force_margin = m.number("min_force_margin", p.min_force_margin, kNonNegative, "a number >= 0 N");
   p.min_lesion_margin = m.number("min_lesion_margin", p.min_lesion_margin, kNonNegative, "a number >= 0 m");
   if (m.has("robustness")) {

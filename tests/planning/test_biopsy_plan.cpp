@@ -15,6 +15,7 @@
 
 #include "hyplan/scene/scene_build.hpp"
 #include "hyplan/scene/scene_io.hpp"
+#include "test_util.hpp"
 
 using namespace hyplan;
 
@@ -25,13 +26,23 @@ struct PlanRun {
   PlanReport report;
   std::string json;
 };
-PlanRun run_scene(const std::string& path, const std::vector<std::string>& overrides = {}) {
+// Plans the scene; every report is also checked against docs/report.schema.json.
+PlanRun run_scene(const std::string& path, const std::vector<std::string>& overrides = {},
+                  int certificate_threads = 0) {
   const scene::SceneSpec sc = scene::load_scene(path, overrides);
   const scene::SceneAssets assets = scene::load_scene_assets(sc);
-  const PlanReport r = run_biopsy_plan(scene::plan_model_factory(sc, assets), scene::plan_settings(sc));
-  return {r, report_to_json(r, "scene.yaml", false)};
+  PlanSettings ps = scene::plan_settings(sc);
+  ps.robustness.threads = certificate_threads;
+  const PlanReport r = run_biopsy_plan(scene::plan_model_factory(sc, assets), ps);
+  PlanRun run{r, report_to_json(r, "scene.yaml", false)};
+  const std::filesystem::path f = hyplan::test::scratch_dir("biopsy_plan") / "report.json";
+  std::ofstream(f) << run.json;
+  EXPECT_EQ(hyplan::test::report_schema_violations(f), "") << path;
+  return run;
 }
-PlanRun run_default(const std::vector<std::string>& overrides = {}) { return run_scene(kPlanScene, overrides); }
+PlanRun run_default(const std::vector<std::string>& overrides = {}, int certificate_threads = 0) {
+  return run_scene(kPlanScene, overrides, certificate_threads);
+}
 
 // What "reached" promises, checked on every target that claims it.
 void expect_reached_means_it(const TargetReport& t, const PlanSettings& s) {
@@ -173,6 +184,25 @@ TEST(BiopsyPlan, PerturbationBatteryGivesTheSameAnswer) {
   std::filesystem::remove_all(dir);
 }
 
+// The certificate does not depend on its thread count: T4 alone (5 mechanical cases), certified
+// with 1 thread and with 3, gives the same report bit for bit.
+TEST(BiopsyPlan, CertificateDoesNotDependOnTheThreadCount) {
+  const scene::SceneSpec sc = scene::load_scene(kPlanScene);
+  nlohmann::json targets = nlohmann::json::array();
+  const scene::TargetSpec& t4 = sc.targets.back();
+  targets.push_back({{"name", t4.name},
+                     {"center", {t4.center_P.x(), t4.center_P.y(), t4.center_P.z()}},
+                     {"radius", t4.radius}});
+  const std::filesystem::path f = hyplan::test::scratch_dir("certificate_threads") / "targets.json";
+  std::ofstream(f) << nlohmann::json{{"targets", targets}}.dump(2);
+  const std::vector<std::string> o{"targets_file=" + f.string(), "planning.bed_search=false"};
+  const PlanRun one = run_default(o, 1), three = run_default(o, 3);
+  ASSERT_EQ(one.report.targets.size(), 1u);
+  EXPECT_TRUE(one.report.targets[0].robustness.run);
+  EXPECT_EQ(one.report.targets[0].robustness.cases.size(), 11u);
+  EXPECT_EQ(one.json, three.json);
+}
+
 // The tissue factor kept while no element turns more than 0.05 rad (modified Newton steps,
 // Tissue::assemble): the same statuses and, the forces being exact, the same answer to well within
 // the battery's spread (measured: entry points ≤ 0.01 mm apart).
@@ -277,6 +307,11 @@ TEST(BiopsyPlan, WithdrawnProbeIsNeverReached) {
     }
   }
   EXPECT_GE(not_reached, 1);
+  // what stopped them: a tip pulled back past planning.max_withdrawal, at some height tried
+  int withdrawn = 0;
+  for (const TargetReport& t : r.targets)
+    for (const BedEvaluation& e : t.bed_search) withdrawn += e.status == TargetStatus::withdrawn ? 1 : 0;
+  EXPECT_GE(withdrawn, 1);
   EXPECT_EQ(r.exit_code, 1);
 }
 
@@ -293,12 +328,21 @@ TEST(BiopsyPlan, StatusesSayWhatHappened) {
                   to_string(t.alignment.status), t.needle.miss_distance, t.cause.c_str());
       expect_reached_means_it(t, s);
       EXPECT_LE(t.max_contact_force_sum, 1e-9) << t.name;
-      if (t.status != TargetStatus::reached) { EXPECT_FALSE(t.cause.empty()) << t.name; }
       if (t.needle.miss_distance > t.radius) {
         EXPECT_NE(t.status, TargetStatus::reached) << t.name;
       }
+      if (t.status == TargetStatus::reached) continue;
+      // not reached: the alignment came to rest short of the line (the wall holds the probe
+      // where no force may move it) and the status and cause say so with the distance
+      EXPECT_FALSE(t.cause.empty()) << t.name;
+      EXPECT_TRUE(t.status == TargetStatus::hit_not_converged || t.status == TargetStatus::missed) << t.name;
+      EXPECT_EQ(t.alignment.status, StepStatus::stalled) << t.name;
+      EXPECT_GT(t.alignment_error, s.alignment_tolerance) << t.name;
     }
-    EXPECT_EQ(p.report.exit_code, p.report.counts.at("reached") == 4 ? 0 : 1);
+    // the nominal plan takes up to 2.8 N on some targets (measured: T1, T3 need force): without
+    // it at least one of them is not reached, and the exit code says so
+    EXPECT_LT(p.report.counts.at("reached"), 4);
+    EXPECT_EQ(p.report.exit_code, 1);
   }
   {
     const PlanRun p = run_default({"planning.insertion_frame_cap=30", "planning.bed_search=false",

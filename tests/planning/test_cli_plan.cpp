@@ -79,6 +79,18 @@ TEST(CliPlan, PortableKernelsGiveTheSamePlan) {
   const int rc_b = run("HYPLAN_KERNELS=portable " + kCli + args + " --out " + b.string());
   EXPECT_EQ(rc_a, rc_b);
   EXPECT_EQ(report_schema_violations(a / "report.json"), "");
+  // the switch is in force: with it the kernels choose from no AVX feature (hyplan bench prints
+  // what they chose from); without it, whatever this processor has (/proc/cpuinfo)
+  std::string printed;
+  ASSERT_EQ(run("HYPLAN_KERNELS=portable " + kCli + " bench " + kScene + " --frames 2", printed), 0);
+  const auto jp = nlohmann::json::parse(printed);
+  EXPECT_FALSE(jp["cpu"]["avx2_fma"].get<bool>());
+  EXPECT_FALSE(jp["cpu"]["avx512f"].get<bool>());
+  ASSERT_EQ(run(kCli + " bench " + kScene + " --frames 2", printed), 0);
+  const std::string cpuinfo = slurp("/proc/cpuinfo");
+  const bool has_avx2 = cpuinfo.find(" avx2") != std::string::npos && cpuinfo.find(" fma") != std::string::npos;
+  EXPECT_EQ(nlohmann::json::parse(printed)["cpu"]["avx2_fma"].get<bool>(), has_avx2);
+  if (!has_avx2) std::printf("  (no AVX2 here: both runs use the portable kernels)\n");
   const auto ja = nlohmann::json::parse(slurp(a / "report.json"));
   const auto jb = nlohmann::json::parse(slurp(b / "report.json"));
   ASSERT_EQ(ja["targets"].size(), jb["targets"].size());
@@ -93,6 +105,28 @@ TEST(CliPlan, PortableKernelsGiveTheSamePlan) {
   }
   fs::remove_all(a);
   fs::remove_all(b);
+}
+
+// A numerical failure still writes a report: a time step of 1e-6 s makes W ~ h^2 so small that
+// the insertion's branch QP runs out of iterations (docs/validation.md, "numerical faults"): exit
+// 3, the insertion failed with the solver's cause, every target failed with it, schema-valid.
+TEST(CliPlan, NumericalFailureWritesAReport) {
+  const fs::path out = tmpdir("numerical_failure");
+  const int rc = run(kCli + " plan " + kScene + " --out " + out.string() +
+                     " --no-vtk --quiet --no-certificate --set planning.bed_search=false --set time_step=1e-6");
+  EXPECT_EQ(rc, 3);
+  ASSERT_TRUE(fs::exists(out / "report.json"));
+  EXPECT_EQ(report_schema_violations(out / "report.json"), "");
+  const auto j = nlohmann::json::parse(slurp(out / "report.json"));
+  EXPECT_EQ(j["exit_code"], 3);
+  EXPECT_EQ(j["status"], "insertion_failed");
+  EXPECT_EQ(j["insertion"]["status"], "failed");
+  EXPECT_NE(j["insertion"]["cause"].get<std::string>().find("QPCC"), std::string::npos);
+  for (const auto& t : j["targets"]) {
+    EXPECT_EQ(t["status"], "failed") << t["name"];
+    EXPECT_EQ(t["cause"], j["insertion"]["cause"]);
+  }
+  fs::remove_all(out);
 }
 
 // hyplan diff: a report agrees with itself; a joint moved by more than the tolerance, a changed

@@ -96,6 +96,7 @@ struct BedEvaluation {
   TargetStatus status = TargetStatus::failed;
   double alignment_error = 0, miss_distance = 0;
   double force_margin = 0, lesion_margin = 0;
+  std::string cause;             ///< the plan's cause at this height (empty when reached)
 };
 
 /// One perturbed case of the robustness certificate (docs/report-format.md).
@@ -103,6 +104,9 @@ struct RobustnessCase {
   std::string name;              ///< e.g. "tissue E x0.5", "registration +x 2 mm"
   std::string kind;              ///< "mechanics" (replayed) or "registration" (geometry of the shot)
   bool ok = false;               ///< the replay ran (no numerical failure)
+  /// came to rest at the final joints within planning.robustness.settle_frame_cap (if not, the
+  /// shot is taken where the settling stopped and `cause` says how far it was from rest)
+  bool settled = false;
   std::string cause;
   bool hit = false;
   double miss_distance = 0, lesion_margin = 0, depth = 0;  ///< [m]
@@ -112,9 +116,11 @@ struct RobustnessCase {
 
 struct RobustnessReport {
   bool run = false;
+  std::string cause;  ///< why it did not run, or an error that stopped it
   std::vector<RobustnessCase> cases;
   int hits = 0;
-  int failed = 0;  ///< cases whose replay failed (numerical trouble; each case says why)
+  int failed = 0;  ///< cases whose replay did not run to the end (numerical trouble, an error
+                   ///< building the perturbed model, an interruption; each case says why)
   /// over the cases that ran: the largest miss distance, the smallest lesion margin [m], the
   /// largest contact force of any replay frame [N]
   double worst_miss = 0, min_lesion_margin = 0, max_contact_force = 0;

@@ -40,10 +40,6 @@ std::pair<std::string, std::vector<std::string>> split_sweep(const std::string& 
   return {s.substr(0, eq), values};
 }
 
-int worse(int a, int b) {
-  auto rank = [](int c) { return c == kExitInterrupted ? 4 : c == kExitFailed ? 3 : c == kExitBadInput ? 2 : c; };
-  return rank(a) >= rank(b) ? a : b;
-}
 }  // namespace
 
 void add_sweep(CLI::App& app) {
@@ -131,7 +127,7 @@ void add_sweep(CLI::App& app) {
       v["overrides"] = variants[i];
       if (!errors[i].empty()) {
         v["error"] = errors[i];
-        code = worse(code, kExitFailed);
+        code = worse_exit_code(code, kExitFailed);
       } else {
         const PlanReport& r = reports[i];
         v["complete"] = r.complete;
@@ -149,7 +145,7 @@ void add_sweep(CLI::App& app) {
                         {"max_contact_force_sum_N", t.max_contact_force_sum}});
         v["targets"] = ts;
         v["exit_code"] = r.exit_code;
-        code = worse(code, r.exit_code);
+        code = worse_exit_code(code, r.exit_code);
       }
       vs.push_back(v);
     }

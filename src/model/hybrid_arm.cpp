@@ -449,22 +449,13 @@ StatusReport HybridArm::assemble(const ArmState& s, double h, ArmWorkspace& ws) 
     double* av = ws.A.valuePtr();
     const double* u = ws.u.data();
     double* b = ws.b.data();
-    if (mu == 1.0) {
-      for (Eigen::Index j = 0; j < n; ++j) {
-        const double mj = h * alpha * u[j], kj = c2 * u[j];
-        for (int p = outer[j]; p < outer[j + 1]; ++p) {
-          av[p] = c1 * mq[p] + c2 * kq[p];
-          b[inner[p]] -= mq[p] * mj + kq[p] * kj;
-        }
-      }
-    } else {
-      for (Eigen::Index j = 0; j < n; ++j) {
-        const double mj = h * alpha * u[j], kj = c2 * u[j];
-        for (int p = outer[j]; p < outer[j + 1]; ++p) {
-          const double w = j < k_ && inner[p] < k_ ? 1.0 : mu;
-          av[p] = w * c1 * mq[p] + c2 * kq[p];
-          b[inner[p]] -= w * mq[p] * mj + kq[p] * kj;
-        }
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double mj = h * alpha * u[j], kj = c2 * u[j];
+      const bool joint_column = j < k_;
+      for (int p = outer[j]; p < outer[j + 1]; ++p) {
+        const double w = joint_column && inner[p] < k_ ? 1.0 : mu;  // (1: exactly the dynamic terms)
+        av[p] = w * c1 * mq[p] + c2 * kq[p];
+        b[inner[p]] -= w * mq[p] * mj + kq[p] * kj;
       }
     }
   }

@@ -67,9 +67,11 @@ bool advance(Vec3& p, Vec3& z, const Vec3& p_target, const Vec3& z_target, doubl
   return dn <= step && angle <= step_angle;
 }
 
-// an accepted frame's statistics
-void record(StepReport& r, const FrameReport& f, const VecX& q) {
+// an accepted frame's statistics; `penetration` [m]: how deep the wall is in the probe after it
+void record(StepReport& r, const FrameReport& f, const VecX& q, double penetration, const PlanSettings& s) {
   r.frames += 1;
+  r.max_penetration = std::max(r.max_penetration, penetration);
+  if (penetration > s.max_penetration) ++r.deep_frames;
   r.final_contact_force = f.contact_force_sum;
   r.max_contact_force_sum = std::max(r.max_contact_force_sum, f.contact_force_sum);
   r.max_contacts = std::max(r.max_contacts, f.num_contacts);
@@ -89,27 +91,23 @@ std::string mm(double metres) {
   return o.str();
 }
 
-// An infeasible frame after frames that could only hold an existing penetration: say so (the wall
-// presses on the probe harder than the cap allows, e.g. a probe placed inside the wall).
-void explain_infeasible(StepReport& r, const PlanSettings& s) {
-  if (r.status != StepStatus::infeasible || r.max_penetration <= s.max_penetration) return;
-  std::ostringstream why;
-  why << "; the wall was up to " << mm(r.max_penetration) << " inside the probe (planning.max_penetration "
-      << mm(s.max_penetration) << ") and " << r.relaxed_frames << " of " << r.frames
-      << " frames could only hold that penetration within the force cap";
-  r.cause += why.str();
-}
-
-// Frames kept with the wall deeper than planning.max_penetration: say so in the step's cause.
+// What the step's penetration figures say, appended to its cause: an infeasible frame after
+// frames that could only hold an existing penetration (the wall presses on the probe harder than
+// the cap allows, e.g. a probe placed inside the wall), or frames kept with the wall deeper than
+// planning.max_penetration.
 void explain_penetration(StepReport& r, const PlanSettings& s) {
-  if (r.deep_frames == 0 || (r.status == StepStatus::infeasible && r.max_penetration > s.max_penetration))
-    return;  // (explain_infeasible said it)
   std::ostringstream why;
-  why << (r.cause.empty() ? "" : "; ") << r.deep_frames << " of " << r.frames
-      << " frames kept with the wall deeper than planning.max_penetration (" << mm(s.max_penetration)
-      << ") in the probe, up to " << mm(r.max_penetration)
-      << " (frames at the smallest joint step, and insertion frames before the last waypoint, are kept"
-      << " as they come)";
+  if (r.status == StepStatus::infeasible && r.max_penetration > s.max_penetration) {
+    why << "; the wall was up to " << mm(r.max_penetration) << " inside the probe (planning.max_penetration "
+        << mm(s.max_penetration) << ") and " << r.relaxed_frames << " of " << r.frames
+        << " frames could only hold that penetration within the force cap";
+  } else if (r.deep_frames > 0) {
+    why << (r.cause.empty() ? "" : "; ") << r.deep_frames << " of " << r.frames
+        << " frames kept with the wall deeper than planning.max_penetration (" << mm(s.max_penetration)
+        << ") in the probe, up to " << mm(r.max_penetration)
+        << " (frames at the smallest joint step, and insertion frames before the last waypoint, are kept"
+        << " as they come)";
+  }
   r.cause += why.str();
 }
 
@@ -374,9 +372,7 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
       pen = fr.penetration;
       bounded = fr.bounded;
     }
-    record(r, f, state.arm.q_r);
-    r.max_penetration = std::max(r.max_penetration, pen);
-    if (pen > s.max_penetration) ++r.deep_frames;
+    record(r, f, state.arm.q_r, pen, s);
     if (observe && o.observer) o.observer("insertion", frame, m, state, f);
     const SE3 X = arm.X_W_tip(state.arm);
     r.final_error = (X.translation() - wp_p.back()).norm();
@@ -399,7 +395,6 @@ StepReport run_insertion(const PlanModel& m, const PlanSettings& s, CoupledState
         << s.insertion_tolerance_angle << " rad)";
     r.cause = why.str();
   }
-  explain_infeasible(r, s);
   explain_penetration(r, s);
   return r;
 }
@@ -446,9 +441,7 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
     const FrameReport& f = fr.report;
     const CoupledState& saved = control.before();
     const double err = fr.err, step = fr.step, pen = fr.penetration;
-    record(r, f, state.arm.q_r);
-    r.max_penetration = std::max(r.max_penetration, pen);
-    if (pen > s.max_penetration) ++r.deep_frames;
+    record(r, f, state.arm.q_r, pen, s);
     r.final_error = err;
     if (observe && o.observer) o.observer(tg.name, r.frames - 1, m, state, f);
     const double back = withdrawal();
@@ -498,7 +491,6 @@ StepReport run_alignment(const PlanModel& m, const PlanSettings& s, int target, 
         << r.frames << " accepted): " << mm(r.final_error) << " from the needle line";
     r.cause = why.str();
   }
-  explain_infeasible(r, s);
   explain_penetration(r, s);
   return r;
 }

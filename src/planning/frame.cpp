@@ -227,8 +227,6 @@ void add_rows_times(const FrameWorkspace::SideRows& r, const VecX& x, VecX& scra
   for (size_t a = 0; a < ns; ++a) xS(static_cast<Eigen::Index>(a)) = x(r.cols[a]);
   delta.noalias() += r.H() * xS;
 }
-// The contacts of the probe with the wall at state s (the wall mapped from the tissue grid, the
-// BVH built or refitted), into ws.contacts.
 // A fingerprint of what the contacts depend on: the probe pose and the tissue positions (FNV-1a
 // over their bytes).
 std::uint64_t contact_key(const CoupledState& s) {
@@ -243,6 +241,8 @@ std::uint64_t contact_key(const CoupledState& s) {
   return h;
 }
 
+// The contacts of the probe with the wall at state s (the wall mapped from the tissue grid, the
+// BVH built or refitted), into ws.contacts; kept when ws.contacts_key says they are s's already.
 void detect_frame_contacts(const CoupledSystem& sys, const CoupledState& s, FrameWorkspace& ws) {
   const std::uint64_t key = contact_key(s);
   if (ws.contacts_key != 0 && ws.contacts_key == key) return;  // (contact_min_gap found them)
@@ -572,11 +572,10 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     // motion], the needle depth (EffectorTask::has_depth_range) as the bounded row W_g
     const bool depth_row = task.has_depth_range() && e == 4;
     const int eo = depth_row ? e - 1 : e;
+    const double s0 = depth_row ? de(e - 1) : 0.0;  // the depth at the start of the frame
     double depth_pull = 0;  // s − the range's nearest end, when the frame starts outside it
-    if (depth_row) {
-      const double s0 = de(e - 1);
+    if (depth_row)
       depth_pull = s0 < task.depth_min ? s0 - task.depth_min : s0 > task.depth_max ? s0 - task.depth_max : 0.0;
-    }
     const int ep = depth_pull != 0 ? 1 : 0;
     const int ef = set.force_weight > 0 ? 1 : 0;
     const int ej = set.joint_motion_weight > 0 ? k : 0;
@@ -593,7 +592,6 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     pb.g_lo.resize(pb.delta0_g.size());
     pb.g_hi.resize(pb.delta0_g.size());
     if (depth_row) {
-      const double s0 = de(e - 1);
       pb.W_g.row(0) = ws.W.row(nl + e - 1).head(nl);
       pb.delta0_g(0) = ws.delta0(nl + e - 1);
       pb.g_lo(0) = std::min(task.depth_min, s0);
@@ -630,8 +628,8 @@ FrameReport step_frame(const CoupledSystem& sys, CoupledState& s, const FrameSet
     pb.epsilon = set.epsilon;
     // The QPCC starts from the contact solution with the joints held at q_r (feasible whenever
     // holding keeps Σλ_c within the cap, whatever the joint-step bound): λ_a = W_aa⁻¹ (q_r − δ⁰_a −
-    // W_ac λ_c) eliminated exactly, then Gauss-Seidel on the reduced contact LCP
-    // (W_cc − W_ca W_aa⁻¹ W_ac, δ⁰_c + W_ca W_aa⁻¹ (q_r − δ⁰_a)).
+    // W_ac λ_c) eliminated exactly, then the reduced contact LCP
+    // (W_cc − W_ca W_aa⁻¹ W_ac, δ⁰_c + W_ca W_aa⁻¹ (q_r − δ⁰_a)) solved exactly (below).
     VecX& guess = ws.gs_guess;
     guess.setZero(c);
     // (The reduced LCP is solved as the convex QP min ½λᵀW_rλ + dᵀλ, λ ≥ 0, whose KKT conditions

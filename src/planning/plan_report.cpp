@@ -45,13 +45,10 @@ int exit_code(TargetStatus s) {
   }
 }
 
-namespace {
-// the precedence of exit codes: interrupted, then numerical failure, then not reached
-int worse(int a, int b) {
-  auto rank = [](int c) { return c == 130 ? 3 : c == 3 ? 2 : c == 1 ? 1 : 0; };
+int worse_exit_code(int a, int b) {
+  auto rank = [](int c) { return c == 130 ? 4 : c == 3 ? 3 : c == 2 ? 2 : c == 1 ? 1 : 0; };
   return rank(b) > rank(a) ? b : a;
 }
-}  // namespace
 
 void summarize(PlanReport& r) {
   r.counts.clear();
@@ -62,7 +59,7 @@ void summarize(PlanReport& r) {
   int code = r.status == "interrupted" ? 130 : 0;
   for (const TargetReport& t : r.targets) {
     r.counts[to_string(t.status)] += 1;
-    code = worse(code, exit_code(t.status));
+    code = worse_exit_code(code, exit_code(t.status));
   }
   r.exit_code = code;
 }

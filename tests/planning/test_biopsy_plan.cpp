@@ -44,6 +44,17 @@ PlanRun run_default(const std::vector<std::string>& overrides = {}, int certific
   return run_scene(kPlanScene, overrides, certificate_threads);
 }
 
+// A targets file (the format of targets_file) holding `targets`, each centre moved by `shift`.
+void write_targets_file(const std::filesystem::path& f, const std::vector<scene::TargetSpec>& targets,
+                        const Vec3& shift = Vec3::Zero()) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const scene::TargetSpec& t : targets) {
+    const Vec3 c = t.center_P + shift;
+    list.push_back({{"name", t.name}, {"center", {c.x(), c.y(), c.z()}}, {"radius", t.radius}});
+  }
+  std::ofstream(f) << nlohmann::json{{"targets", list}}.dump(2);
+}
+
 // What "reached" promises, checked on every target that claims it.
 void expect_reached_means_it(const TargetReport& t, const PlanSettings& s) {
   if (t.status != TargetStatus::reached) return;
@@ -141,14 +152,8 @@ TEST(BiopsyPlan, PerturbationBatteryGivesTheSameAnswer) {
   for (int axis = 0; axis < 3; ++axis)
     for (double sign : {1.0, -1.0}) {
       // the scene's targets, each moved 0.3 mm, in a targets file of their own
-      nlohmann::json targets = nlohmann::json::array();
-      for (const scene::TargetSpec& t : sc.targets) {
-        Vec3 c = t.center_P;
-        c(axis) += sign * 3e-4;
-        targets.push_back({{"name", t.name}, {"center", {c.x(), c.y(), c.z()}}, {"radius", t.radius}});
-      }
       const std::filesystem::path f = dir / ("targets_" + std::to_string(axis) + (sign > 0 ? "p" : "m") + ".json");
-      std::ofstream(f) << nlohmann::json{{"targets", targets}}.dump(2);
+      write_targets_file(f, sc.targets, sign * 3e-4 * Vec3::Unit(axis));
       cases.push_back({"targets_file=" + f.string()});
     }
   cases.push_back({"soft_part.material.young_modulus=805600"});
@@ -188,13 +193,8 @@ TEST(BiopsyPlan, PerturbationBatteryGivesTheSameAnswer) {
 // with 1 thread and with 3, gives the same report bit for bit.
 TEST(BiopsyPlan, CertificateDoesNotDependOnTheThreadCount) {
   const scene::SceneSpec sc = scene::load_scene(kPlanScene);
-  nlohmann::json targets = nlohmann::json::array();
-  const scene::TargetSpec& t4 = sc.targets.back();
-  targets.push_back({{"name", t4.name},
-                     {"center", {t4.center_P.x(), t4.center_P.y(), t4.center_P.z()}},
-                     {"radius", t4.radius}});
   const std::filesystem::path f = hyplan::test::scratch_dir("certificate_threads") / "targets.json";
-  std::ofstream(f) << nlohmann::json{{"targets", targets}}.dump(2);
+  write_targets_file(f, {sc.targets.back()});
   const std::vector<std::string> o{"targets_file=" + f.string(), "planning.bed_search=false"};
   const PlanRun one = run_default(o, 1), three = run_default(o, 3);
   ASSERT_EQ(one.report.targets.size(), 1u);

@@ -45,6 +45,9 @@ const char* to_string(TargetStatus s);
 /// The exit code of `hyplan plan` for a target status (docs/report-format.md): 0 reached;
 /// 1 a plan outcome short of reached; 3 numerical failure; 130 interrupted.
 int exit_code(TargetStatus s);
+/// The one of two exit codes that wins when both apply: 130 (interrupted), then 3 (numerical
+/// failure), then 2 (bad input), then 1 (not reached), then 0.
+int worse_exit_code(int a, int b);
 
 /// Statistics of one step.
 struct StepReport {
